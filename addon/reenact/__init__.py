@@ -1,0 +1,54 @@
+# reenact: capture an actor's performance from a film clip and re-enact it in a new animation.
+bl_info = {
+    "name": "reenact",
+    "author": "reenact developers",
+    "version": (0, 1, 0),
+    "blender": (3, 4, 0),
+    "location": "Clip Editor > Sidebar > Reenact; 3D View > Sidebar > Reenact",
+    "description": "Track actors in film clips into Actions and re-enact them (Yagishita et al.)",
+    "category": "Animation",
+}
+
+# The pure-Python parts (core/, cli/) import without bpy; only register() needs Blender.
+try:
+    import bpy  # noqa: F401
+except ImportError:  # plain Python: pytest, the CLI
+    bpy = None
+
+# Area modules, each ending with `classes = (...)` in Blender's style. Order matters: property
+# groups before the operators and panels that use them.
+_MODULE_NAMES = (
+    "prefs",
+    "props",
+    "ops_model",
+    "ops_track",
+    "ops_library",
+    "ops_schedule",
+    "ops_modify",
+    "ui",
+)
+
+
+def _modules():
+    import importlib
+
+    return [importlib.import_module(f".{name}", __name__) for name in _MODULE_NAMES]
+
+
+def register():
+    from . import native
+
+    native.report_status_to_console()
+    for module in _modules():
+        for cls in getattr(module, "classes", ()):
+            bpy.utils.register_class(cls)
+        if hasattr(module, "register_extra"):
+            module.register_extra()
+
+
+def unregister():
+    for module in reversed(_modules()):
+        if hasattr(module, "unregister_extra"):
+            module.unregister_extra()
+        for cls in reversed(getattr(module, "classes", ())):
+            bpy.utils.unregister_class(cls)

@@ -1,0 +1,61 @@
+"""Find the compiled core (reenact._native) once and say plainly when it is missing.
+
+The add-on registers without it, so the panels can tell the artist what to run; anything that
+needs it calls `require()` and gets a NativeMissing error with the fixing command.
+"""
+import os
+import sys
+
+FIX_COMMAND = "./reenact build   (in the reenact source folder; or ./reenact install-addon)"
+
+_module = None
+_error = None
+
+
+class NativeMissing(RuntimeError):
+    pass
+
+
+def _load():
+    global _module, _error
+    if _module is not None or _error is not None:
+        return
+    try:
+        from . import _native  # noqa: WPS433 (the one place it is imported)
+
+        _module = _native
+    except ImportError as exc:
+        here = os.path.dirname(__file__)
+        built = [f for f in os.listdir(here) if f.startswith("_native")]
+        want = f"{sys.version_info.major}.{sys.version_info.minor}"
+        if built:
+            _error = (f"reenact native module {built[0]} does not load in this Python {want} "
+                      f"({exc}); rebuild it with: {FIX_COMMAND}")
+        else:
+            _error = f"reenact native module is not built; build it with: {FIX_COMMAND}"
+
+
+def available():
+    _load()
+    return _module is not None
+
+
+def status():
+    """One line for panels and the console."""
+    _load()
+    if _module is not None:
+        return _module.build_info()
+    return _error
+
+
+def require():
+    _load()
+    if _module is None:
+        raise NativeMissing(_error)
+    return _module
+
+
+def report_status_to_console():
+    _load()
+    if _module is None:
+        print(f"reenact: {_error}", file=sys.stderr)

@@ -1,0 +1,43 @@
+"""Shared by blender_tests/*: run a file's unittest cases inside Blender, report counts to the
+test runner (REENACT_TEST_RESULT) and exit non-zero on failure (--python-exit-code 1)."""
+import json
+import os
+import sys
+import unittest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+SHARED = os.path.normpath(os.path.join(ROOT, "..", "shared"))
+OUT = os.path.join(ROOT, "out", "tests")
+
+
+def shared_path(*parts):
+    """A file under ../shared, or None (tests then skip with a message)."""
+    p = os.path.join(SHARED, *parts)
+    return p if os.path.exists(p) else None
+
+
+def run(module_name="__main__"):
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    suite = unittest.defaultTestLoader.loadTestsFromModule(sys.modules[module_name])
+    if argv:
+        suite = unittest.TestSuite(t for t in _flatten(suite) if any(a in t.id() for a in argv))
+    result = unittest.TextTestRunner(stream=sys.stdout, verbosity=2).run(suite)
+    failures = [t.id() for t, _ in result.failures + result.errors]
+    report = {"passed": result.testsRun - len(failures) - len(result.skipped),
+              "failed": len(failures), "skipped": len(result.skipped), "failures": failures}
+    path = os.environ.get("REENACT_TEST_RESULT")
+    if path:
+        with open(path, "w") as f:
+            json.dump(report, f)
+    sys.stdout.flush()
+    if failures or result.testsRun == 0:
+        sys.exit(1)
+
+
+def _flatten(suite):
+    for t in suite:
+        if isinstance(t, unittest.TestSuite):
+            yield from _flatten(t)
+        else:
+            yield t

@@ -1,0 +1,106 @@
+// The robot model of seed §2.1: a tree of rigid segments, each with a joint frame and a solid.
+//
+// Conventions (shared with the add-on; see README "Design"):
+//  - World: right-handed, Z up, metres. The standard human stands at the origin facing -Y
+//    (Blender's front view).
+//  - Segment frame: origin at the segment's joint, +Y along the segment towards its child
+//    (as a Blender bone), so a segment's rest frame is the bone's rest matrix.
+//  - Model (fixed structure) and Data (one evaluation's results) are separate, as in Pinocchio.
+//  - Pose: per segment a unit quaternion relative to the rest frame (== a pose bone's
+//    rotation_quaternion), plus the root translation in world coordinates.
+//  - Motion increment qdot (size nv): root [v_world(3), omega_body(3)], then per joint its free
+//    rotational axes in the segment's (moved) frame: ball 3, hinge 1.
+//    integrate: R_k <- R_k * exp(omega_k * dt), root_translation += v * dt.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+namespace reenact {
+
+using Isometry3 = Eigen::Isometry3d;
+using Vec3 = Eigen::Vector3d;
+using Quat = Eigen::Quaterniond;
+using MatX = Eigen::MatrixXd;
+using VecX = Eigen::VectorXd;
+
+enum class JointType { Root, Ball, Hinge };
+enum class SolidType { TaperedCylinder, Ellipsoid, Capsule };
+
+// A solid in the segment frame, from y = 0 to y = length along +Y; radii are (x, z) half-axes at
+// the base and at the tip (equal for a capsule / ellipsoid's single radius pair).
+struct Solid {
+  SolidType type = SolidType::TaperedCylinder;
+  double length = 0.0;
+  Eigen::Vector2d radii_base{0.05, 0.05};
+  Eigen::Vector2d radii_tip{0.05, 0.05};
+};
+
+struct Segment {
+  std::string name;
+  int parent = -1;                       // index of the parent segment; -1 for the root
+  Isometry3 parent_from_segment_rest = Isometry3::Identity();
+  JointType joint = JointType::Ball;
+  Vec3 hinge_axis = Vec3::UnitX();       // in the segment frame, for Hinge
+  Vec3 lower_limit = Vec3::Constant(-M_PI);  // limits on the rotation vector log(R_k)
+  Vec3 upper_limit = Vec3::Constant(M_PI);   // (hinge: component 0 is the angle)
+  Solid solid;
+  int idx_v = 0;                         // first column of this joint in qdot / Jacobians
+  int nv = 3;                            // Root 6, Ball 3, Hinge 1
+};
+
+struct Model {
+  std::vector<Segment> segments;         // depth-first: parent index < own index
+  int nv = 0;
+
+  int segment_index(const std::string& name) const;  // -1 if absent
+  int add_segment(const Segment& s);     // appends, fills idx_v/nv, checks parent order
+  std::size_t size() const { return segments.size(); }
+};
+
+struct Pose {
+  std::vector<Quat> rotations;           // one per segment, relative to rest
+  Vec3 root_translation = Vec3::Zero();  // world position of the root joint
+
+  static Pose rest(const Model& model);
+};
+
+struct Data {
+  explicit Data(const Model& model);
+  std::vector<Isometry3> world_from_segment;  // after forward_kinematics
+  MatX J;                                     // scratch 3 x nv
+};
+
+// Named rest positions of the standard human's joints (world, metres) from which a model is
+// built: pelvis, abdomen, chest, neck, head_top, {left,right}_{shoulder,elbow,wrist,hand_tip,
+// hip,knee,ankle,toe}. Missing names get defaults scaled from the present ones.
+struct HumanJoints {
+  std::vector<std::string> names;
+  std::vector<Vec3> positions;
+};
+
+// The standard human (about 15 segments), `height` metres tall, facing -Y, arms in an A-pose.
+Model standard_human(double height = 1.75);
+HumanJoints standard_human_joints(double height = 1.75);
+// The same topology with segment lengths/directions from measured rest joint positions
+// (a BVH skeleton's or an armature's).
+Model human_from_joints(const HumanJoints& joints);
+
+void forward_kinematics(const Model& model, Data& data, const Pose& pose);
+
+// dp/dqdot for a world point p rigidly attached to `segment` (seed eq. 7), 3 x nv, written into
+// `J_p_q`. Requires forward_kinematics on `data` first.
+void point_jacobian(const Model& model, const Data& data, int segment, const Vec3& p_world,
+                    Eigen::Ref<MatX> J_p_q);
+
+Pose integrate(const Model& model, const Pose& pose, const Eigen::Ref<const VecX>& qdot,
+               double dt = 1.0);
+// qdot such that integrate(model, a, qdot, 1) == b (hinge: projected on the axis).
+VecX difference(const Model& model, const Pose& a, const Pose& b);
+
+// Clamp each joint's rotation vector into its limits (hinge: angle).
+void clamp_to_limits(const Model& model, Pose& pose);
+
+}  // namespace reenact

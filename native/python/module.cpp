@@ -1,0 +1,18 @@
+// reenact._native: thin bindings over the C++ core, one wrap_<area> per file.
+#include <pybind11/pybind11.h>
+
+namespace py = pybind11;
+
+void wrap_foundation(py::module_& m);
+void wrap_body(py::module_& m);
+void wrap_track(py::module_& m);
+void wrap_motion(py::module_& m);
+
+PYBIND11_MODULE(_native, m) {
+  m.doc() = "reenact native core: robot model, tracker, motion tools";
+  m.attr("python_version") = REENACT_PYTHON_VERSION;
+  wrap_foundation(m);
+  wrap_body(m);
+  wrap_track(m);
+  wrap_motion(m);
+}
