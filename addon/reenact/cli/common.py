@@ -23,7 +23,17 @@ def log(msg):
 
 
 def ensure_built(quiet=False):
-    """Configure once, then let CMake rebuild whatever is stale (a no-op when nothing is)."""
+    """Configure once, then let CMake rebuild whatever is stale (a no-op when nothing is).
+    Serialised by a lock file so two commands never build into the same tree at once."""
+    import fcntl
+
+    os.makedirs(BUILD_DIR, exist_ok=True)
+    with open(os.path.join(BUILD_DIR, ".build.lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        _ensure_built_locked(quiet)
+
+
+def _ensure_built_locked(quiet):
     if not os.path.exists(os.path.join(BUILD_DIR, "CMakeCache.txt")):
         log("reenact: configuring the native build in build/ ...")
         cmd = ["cmake", "-S", ROOT, "-B", BUILD_DIR, "-DCMAKE_BUILD_TYPE=Release",
