@@ -1,0 +1,193 @@
+#include "reenact/frames.hpp"
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <stdexcept>
+
+namespace reenact {
+
+namespace {
+
+bool has_image_extension(const std::string& path) {
+  static const char* exts[] = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".pgm",
+                               ".ppm", ".exr", ".webp"};
+  std::string lower = path;
+  std::transform(lower.begin(), lower.end(), lower.begin(), ::tolower);
+  for (const char* e : exts) {
+    const std::string ext(e);
+    if (lower.size() >= ext.size() && lower.compare(lower.size() - ext.size(), ext.size(), ext) == 0)
+      return true;
+  }
+  return false;
+}
+
+bool file_exists(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return f.good();
+}
+
+}  // namespace
+
+FramePyramid build_pyramid(const cv::Mat& grey, int levels, double blur_sigma) {
+  if (grey.empty() || grey.type() != CV_32F)
+    throw std::invalid_argument("build_pyramid: grey must be a non-empty CV_32F image");
+  FramePyramid pyr;
+  cv::Mat image;
+  if (blur_sigma > 0.0)
+    cv::GaussianBlur(grey, image, cv::Size(0, 0), blur_sigma, blur_sigma, cv::BORDER_REPLICATE);
+  else
+    image = grey;
+  double scale = 1.0;
+  for (int l = 0; l < std::max(1, levels); ++l) {
+    if (l > 0) {
+      if (image.cols < 32 || image.rows < 32) break;  // too small to carry information
+      cv::Mat down;
+      cv::pyrDown(image, down, cv::Size((image.cols + 1) / 2, (image.rows + 1) / 2),
+                  cv::BORDER_REPLICATE);
+      image = down;
+      scale *= 0.5;
+    }
+    cv::Mat gx, gy;
+    // Sobel 3x3 / 8 is the derivative per pixel of a smoothed image.
+    cv::Sobel(image, gx, CV_32F, 1, 0, 3, 1.0 / 8.0, 0.0, cv::BORDER_REPLICATE);
+    cv::Sobel(image, gy, CV_32F, 0, 1, 3, 1.0 / 8.0, 0.0, cv::BORDER_REPLICATE);
+    ImageLevel level;
+    cv::Mat planes[3] = {image, gx, gy};
+    cv::merge(planes, 3, level.data);
+    level.width = image.cols;
+    level.height = image.rows;
+    level.scale = scale;
+    pyr.levels.push_back(std::move(level));
+  }
+  return pyr;
+}
+
+struct Clip::Capture {
+  cv::VideoCapture cap;
+};
+
+Clip::Clip(const std::string& path, const ClipOptions& options)
+    : path_(path), options_(options), cap_(new Capture) {
+  if (path.empty()) throw std::invalid_argument("clip path is empty");
+  const bool pattern = path.find('%') != std::string::npos;
+  if (!pattern && !file_exists(path)) throw std::runtime_error(path + ": clip file not found");
+  if (options_.scale <= 0.0 || !std::isfinite(options_.scale))
+    throw std::invalid_argument(path + ": clip scale must be > 0");
+  if (options_.levels < 1) throw std::invalid_argument(path + ": pyramid levels must be >= 1");
+  bool opened = false;
+  if (pattern || has_image_extension(path)) {
+    opened = cap_->cap.open(path, cv::CAP_IMAGES);
+  } else {
+    // FFmpeg first: it seeks by frame number; other backends only when it declines the file.
+    opened = cap_->cap.open(path, cv::CAP_FFMPEG) || cap_->cap.open(path, cv::CAP_ANY);
+  }
+  if (!opened || !cap_->cap.isOpened())
+    throw std::runtime_error(path + ": cannot open clip (not a readable video or image sequence)");
+  frame_count_ = static_cast<int>(cap_->cap.get(cv::CAP_PROP_FRAME_COUNT));
+  fps_ = cap_->cap.get(cv::CAP_PROP_FPS);
+  if (!(fps_ > 0.0) || !std::isfinite(fps_)) fps_ = 24.0;  // image sequences carry no rate
+  cv::Mat first;
+  if (!cap_->cap.read(first) || first.empty())
+    throw std::runtime_error(path + ": clip holds no readable frames (empty or corrupt at frame 0)");
+  next_ = 1;
+  if (frame_count_ <= 0) frame_count_ = 1;  // some containers do not say; grows as we read
+  source_width_ = first.cols;
+  source_height_ = first.rows;
+  cv::Rect crop = options_.crop;
+  if (crop.area() > 0) {
+    if (crop.x < 0 || crop.y < 0 || crop.x + crop.width > source_width_ ||
+        crop.y + crop.height > source_height_)
+      throw std::invalid_argument(path + ": crop lies outside the " + std::to_string(source_width_) +
+                                  "x" + std::to_string(source_height_) + " frame");
+  } else {
+    crop = cv::Rect(0, 0, source_width_, source_height_);
+  }
+  options_.crop = crop;
+  width_ = std::max(1, static_cast<int>(std::lround(crop.width * options_.scale)));
+  height_ = std::max(1, static_cast<int>(std::lround(crop.height * options_.scale)));
+  options_.cache_frames = std::max<std::size_t>(options_.cache_frames, 2);
+}
+
+Clip::~Clip() = default;
+
+void Clip::reserve(std::size_t n) { options_.cache_frames = std::max(options_.cache_frames, n); }
+
+cv::Mat Clip::decode(int index) {
+  if (index < 0 || index >= frame_count_)
+    throw std::out_of_range(path_ + ": frame " + std::to_string(index) + " is past the end (clip has " +
+                            std::to_string(frame_count_) + " frames)");
+  cv::VideoCapture& cap = cap_->cap;
+  if (index != next_) {
+    if (index > next_ && next_ >= 0 && index - next_ <= 48) {
+      // Short forward skip: grabbing is cheaper and exact where seeking is not.
+      while (next_ < index) {
+        if (!cap.grab())
+          throw std::runtime_error(path_ + ": frame " + std::to_string(next_) +
+                                   " could not be decoded (corrupt or truncated clip)");
+        ++next_;
+      }
+    } else {
+      cap.set(cv::CAP_PROP_POS_FRAMES, index);
+      next_ = index;
+    }
+  }
+  cv::Mat src;
+  const bool ok = cap.read(src);
+  if (!ok || src.empty()) {
+    next_ = -1;  // decoder state unknown: seek next time
+    throw std::runtime_error(path_ + ": frame " + std::to_string(index) +
+                             " could not be decoded (corrupt or truncated clip)");
+  }
+  ++next_;
+  ++decoded_;
+  if (src.cols != source_width_ || src.rows != source_height_)
+    throw std::runtime_error(path_ + ": frame " + std::to_string(index) + " is " +
+                             std::to_string(src.cols) + "x" + std::to_string(src.rows) +
+                             ", the clip started at " + std::to_string(source_width_) + "x" +
+                             std::to_string(source_height_));
+  cv::Mat grey8;
+  if (src.channels() == 3)
+    cv::cvtColor(src, grey8, cv::COLOR_BGR2GRAY);
+  else if (src.channels() == 4)
+    cv::cvtColor(src, grey8, cv::COLOR_BGRA2GRAY);
+  else
+    grey8 = src;
+  const double range = grey8.depth() == CV_16U ? 65535.0 : (grey8.depth() == CV_8U ? 255.0 : 1.0);
+  cv::Mat cropped = grey8(options_.crop);
+  cv::Mat grey;
+  cropped.convertTo(grey, CV_32F, 1.0 / range);
+  if (options_.scale != 1.0) {
+    cv::Mat scaled;
+    cv::resize(grey, scaled, cv::Size(width_, height_), 0, 0,
+               options_.scale < 1.0 ? cv::INTER_AREA : cv::INTER_LINEAR);
+    grey = scaled;
+  }
+  return grey;
+}
+
+cv::Mat Clip::grey(int index) { return decode(index); }
+
+std::shared_ptr<const FramePyramid> Clip::frame(int index) {
+  auto it = cache_.find(index);
+  if (it != cache_.end()) {
+    ++hits_;
+    lru_.splice(lru_.begin(), lru_, it->second.second);
+    return it->second.first;
+  }
+  auto pyr = std::make_shared<FramePyramid>(
+      build_pyramid(decode(index), options_.levels, options_.blur_sigma));
+  pyr->frame = index;
+  lru_.push_front(index);
+  cache_[index] = {pyr, lru_.begin()};
+  while (cache_.size() > options_.cache_frames) {
+    cache_.erase(lru_.back());
+    lru_.pop_back();
+  }
+  return pyr;
+}
+
+}  // namespace reenact
