@@ -25,12 +25,19 @@ using Vec3 = Eigen::Vector3d;
 using Quat = Eigen::Quaterniond;
 using MatX = Eigen::MatrixXd;
 using VecX = Eigen::VectorXd;
+// N x 3 points, row-major so a numpy (N, 3) array maps onto it without a copy.
+using Points3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 enum class JointType { Root, Ball, Hinge };
 enum class SolidType { TaperedCylinder, Ellipsoid, Capsule };
 
 // A solid in the segment frame, from y = 0 to y = length along +Y; radii are (x, z) half-axes at
 // the base and at the tip (equal for a capsule / ellipsoid's single radius pair).
+//  - TaperedCylinder: elliptic cross-section with half-axes lerp(radii_base, radii_tip, y/length),
+//    flat end caps.
+//  - Ellipsoid: centre (0, length/2, 0), half-axes (radii_base.x, length/2, radii_base.y).
+//  - Capsule: radius r = radii_base.x, axis from y = r to y = length - r, so it also spans
+//    [0, length].
 struct Solid {
   SolidType type = SolidType::TaperedCylinder;
   double length = 0.0;
@@ -51,9 +58,21 @@ struct Segment {
   int nv = 3;                            // Root 6, Ball 3, Hinge 1
 };
 
+// A named point rigidly attached to a segment (joint centres and tips of the standard human:
+// evaluation against mocap joints, overlays, 2D alignment markers).
+struct Landmark {
+  std::string name;
+  int segment = 0;
+  Vec3 p_segment = Vec3::Zero();
+};
+
 struct Model {
   std::vector<Segment> segments;         // depth-first: parent index < own index
   int nv = 0;
+  std::vector<std::vector<int>> support; // per segment: its ancestors from the root, then itself
+  std::vector<Landmark> landmarks;
+
+  int landmark_index(const std::string& name) const;  // -1 if absent
 
   int segment_index(const std::string& name) const;  // -1 if absent
   int add_segment(const Segment& s);     // appends, fills idx_v/nv, checks parent order
@@ -74,13 +93,23 @@ struct Data {
 };
 
 // Named rest positions of the standard human's joints (world, metres) from which a model is
-// built: pelvis, abdomen, chest, neck, head_top, {left,right}_{shoulder,elbow,wrist,hand_tip,
-// hip,knee,ankle,toe}. Missing names get defaults scaled from the present ones.
+// built: pelvis, abdomen, chest, neck, head, head_top, {left,right}_{shoulder,elbow,wrist,
+// hand_tip,hip,knee,ankle,toe}. Missing names get the standard human's positions fitted
+// (scale + translation) to the present ones. These names are also the model's landmarks.
 struct HumanJoints {
   std::vector<std::string> names;
   std::vector<Vec3> positions;
 };
 
+// Standard human segments (17), Blender-style side suffixes:
+//   pelvis (root), abdomen, chest, neck, head,
+//   upper_arm.L forearm.L hand.L, upper_arm.R forearm.R hand.R,
+//   thigh.L shin.L foot.L, thigh.R shin.R foot.R
+// Segment frames: +Y along the bone; +Z = the bone's "flexion side" made orthogonal to Y
+// (forward -Y_world for torso, neck, head and arms; backward +Y_world for thigh and shin;
+// down -Z_world for the foot); X = Y x Z. So at rest the torso and legs have X = +X_world
+// (Blender's roll 0) and elbows/knees are hinges about +X with flexion positive.
+// The standard human's left side (.L) is at +X.
 // The standard human (about 15 segments), `height` metres tall, facing -Y, arms in an A-pose.
 Model standard_human(double height = 1.75);
 HumanJoints standard_human_joints(double height = 1.75);
@@ -88,12 +117,22 @@ HumanJoints standard_human_joints(double height = 1.75);
 // (a BVH skeleton's or an armature's).
 Model human_from_joints(const HumanJoints& joints);
 
+// World positions of all landmarks at a pose (after forward_kinematics), one row each.
+Points3 landmark_positions(const Model& model, const Data& data);
+
 void forward_kinematics(const Model& model, Data& data, const Pose& pose);
 
 // dp/dqdot for a world point p rigidly attached to `segment` (seed eq. 7), 3 x nv, written into
 // `J_p_q`. Requires forward_kinematics on `data` first.
 void point_jacobian(const Model& model, const Data& data, int segment, const Vec3& p_world,
                     Eigen::Ref<MatX> J_p_q);
+// Many points at once: rows 3i..3i+2 of J_p_q (3N x nv) are point i's Jacobian.
+void points_jacobian(const Model& model, const Data& data, const Eigen::Ref<const Eigen::VectorXi>& segments,
+                     const Eigen::Ref<const Points3>& p_world, Eigen::Ref<MatX> J_p_q);
+
+// Rotation vector <-> unit quaternion (exp map on SO(3)).
+Quat quat_exp(const Vec3& omega);
+Vec3 quat_log(const Quat& q);
 
 Pose integrate(const Model& model, const Pose& pose, const Eigen::Ref<const VecX>& qdot,
                double dt = 1.0);

@@ -15,11 +15,36 @@ struct Camera {
 
   Eigen::Vector2d project(const Vec3& p_world) const;
   Vec3 to_camera(const Vec3& p_world) const { return cam_from_world * p_world; }
+  Vec3 center_world() const { return cam_from_world.inverse().translation(); }
+  // Throws std::invalid_argument naming the bad field (f, size, non-rigid cam_from_world).
+  void validate() const;
 };
 
 // Row G^T J of seed eq. 5/8 (1 x nv) for a model point with Jacobian J_p_q (world frame) and
-// image gradients (E_X, E_Y) at its projection.
+// image gradients (E_X, E_Y) at its projection. Eq. 5 lives in camera coordinates with (X, Y)
+// measured from the principal point, so G is taken to the world by R_cam_from_world^T.
 Eigen::RowVectorXd gradient_row(const Camera& camera, const Vec3& p_world,
                                 const Eigen::Ref<const MatX>& J_p_q, double E_X, double E_Y);
+
+// G in world coordinates (3-vector) for one point: gradient_row == G_world^T J_p_q.
+Vec3 gradient_world(const Camera& camera, const Vec3& p_world, double E_X, double E_Y);
+
+// Rows G^T J for many points at once (row i for point i on segments[i]), written into
+// rows (N x nv), without forming any 3 x nv Jacobian: entry for world axis a at joint origin o
+// is G.(a x (p - o)) = a.((p - o) x G). Needs forward_kinematics on data.
+void gradient_rows(const Camera& camera, const Model& model, const Data& data,
+                   const Eigen::Ref<const Eigen::VectorXi>& segments, const Eigen::Ref<const Points3>& p_world,
+                   const Eigen::Ref<const VecX>& E_X, const Eigen::Ref<const VecX>& E_Y,
+                   Eigen::Ref<MatX> rows);
+
+// The 2 x nv Jacobian of the pixel position of a point (seed eq. 2 with eq. 7), for keypoint /
+// marker terms. J_p_q in world coordinates.
+Eigen::Matrix<double, 2, Eigen::Dynamic> pixel_jacobian(const Camera& camera, const Vec3& p_world,
+                                                        const Eigen::Ref<const MatX>& J_p_q);
+
+// Project many points: pixels (N x 2) and camera depth z (N). Points with z <= 0 get NaN pixels.
+void project_points(const Camera& camera, const Eigen::Ref<const Points3>& p_world,
+                    Eigen::Ref<Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>> pixels,
+                    Eigen::Ref<VecX> depth);
 
 }  // namespace reenact

@@ -1,0 +1,148 @@
+"""The robot model through Python: shapes, errors, Jacobians and projection against OpenCV."""
+import pickle
+
+import numpy as np
+import pytest
+
+from reenact import native
+
+if not native.available():
+    pytest.skip("native module not built (./reenact build)", allow_module_level=True)
+_native = native.require()
+
+
+def look_at(eye, target):
+    """cam_from_world for an OpenCV camera (x right, y down, z forward) at eye looking at target."""
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    z = target - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = -R @ eye
+    return T
+
+
+@pytest.fixture
+def human():
+    return _native.standard_human(1.75)
+
+
+def test_structure_and_names(human):
+    assert len(human) == 17
+    assert human.segment_names[0] == "pelvis"
+    assert "upper_arm.L" in human.segment_names and "shin.R" in human.segment_names
+    assert human.nv == sum(human.nv_per_segment) == 46
+    assert human.joint_types[human.segment_index("forearm.L")] == "hinge"
+    assert all(p < i for i, p in enumerate(human.parents))
+    names, P = _native.standard_human_joints(1.75)
+    assert P.shape == (len(names), 3)
+    got_names, got = _native.joint_positions(human, _native.Pose(human))
+    lookup = dict(zip(got_names, got))
+    for n, p in zip(names, P):
+        np.testing.assert_allclose(lookup[n], p, atol=1e-12)
+
+
+def test_pose_array_round_trip_and_pickle(human):
+    rng = np.random.default_rng(0)
+    pose = _native.Pose(human)
+    q = rng.normal(size=(17, 4))
+    pose.rotations = q
+    pose.root_translation = [0.1, 0.2, 0.9]
+    arr = pose.to_array()
+    assert arr.shape == (3 + 4 * 17,)
+    back = _native.Pose.from_array(arr)
+    np.testing.assert_allclose(back.rotations, q / np.linalg.norm(q, axis=1, keepdims=True))
+    again = pickle.loads(pickle.dumps(back))
+    np.testing.assert_allclose(again.to_array(), arr)
+
+
+def test_bad_shapes_raise_value_error_naming_argument(human):
+    pose = _native.Pose(human)
+    with pytest.raises(ValueError, match="p_world"):
+        _native.point_jacobian(human, pose, "hand.L", np.zeros(4))
+    with pytest.raises(ValueError, match="segment"):
+        _native.point_jacobian(human, pose, "tail", np.zeros(3))
+    with pytest.raises(ValueError, match="qdot"):
+        _native.integrate(human, pose, np.zeros(human.nv + 1))
+    with pytest.raises(ValueError, match="positions"):
+        _native.human_from_joints(["pelvis", "chest"], np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="cam_from_world"):
+        _native.Camera(800, 320, 240, 640, 480, np.ones((4, 4)))
+    with pytest.raises(ValueError, match="points"):
+        _native.Camera(800, 320, 240, 640, 480).project(np.zeros((5, 2)))
+    with pytest.raises(ValueError, match="array"):
+        _native.Pose.from_array(np.zeros(6))
+    short = _native.Pose.from_array(np.r_[np.zeros(3), 1.0, 0, 0, 0])
+    with pytest.raises(ValueError, match="pose"):
+        _native.forward_kinematics(human, short)
+
+
+def test_point_jacobian_matches_finite_differences(human):
+    rng = np.random.default_rng(1)
+    pose = _native.integrate(human, _native.Pose(human), rng.normal(scale=0.4, size=human.nv))
+    W = _native.forward_kinematics(human, pose)
+    k = human.segment_index("hand.R")
+    p_seg = np.array([0.01, 0.05, 0.02, 1.0])
+    J = _native.point_jacobian(human, pose, k, (W[k] @ p_seg)[:3])
+    h = 1e-6
+    for c in range(human.nv):
+        e = np.zeros(human.nv)
+        e[c] = h
+        a = _native.forward_kinematics(human, _native.integrate(human, pose, e))[k] @ p_seg
+        b = _native.forward_kinematics(human, _native.integrate(human, pose, -e))[k] @ p_seg
+        np.testing.assert_allclose(J[:, c], (a - b)[:3] / (2 * h), atol=1e-7)
+    many = _native.points_jacobian(human, pose, np.array([k, k]), np.stack([(W[k] @ p_seg)[:3]] * 2))
+    assert many.shape == (2, 3, human.nv)
+    np.testing.assert_allclose(many[1], J)
+
+
+def test_integrate_difference_inverse(human):
+    rng = np.random.default_rng(2)
+    a = _native.Pose(human)
+    qdot = rng.normal(scale=0.5, size=human.nv)
+    b = _native.integrate(human, a, qdot, 0.5)
+    np.testing.assert_allclose(_native.difference(human, a, b), 0.5 * qdot, atol=1e-9)
+
+
+def test_projection_matches_opencv(human):
+    cv2 = pytest.importorskip("cv2")
+    T = look_at([1.5, -4.0, 1.6], [0.0, 0.0, 1.0])
+    cam = _native.Camera(700.0, 330.5, 238.0, 640, 480, T)
+    _, P = _native.joint_positions(human, _native.Pose(human))
+    px, depth = cam.project(P)
+    K = np.array([[700.0, 0, 330.5], [0, 700.0, 238.0], [0, 0, 1]])
+    rvec, _ = cv2.Rodrigues(T[:3, :3])
+    ref, _ = cv2.projectPoints(P.reshape(-1, 1, 3), rvec, T[:3, 3], K, None)
+    np.testing.assert_allclose(px, ref.reshape(-1, 2), atol=1e-6)
+    np.testing.assert_allclose(depth, (P @ T[:3, :3].T + T[:3, 3])[:, 2])
+
+
+def test_gradient_rows_shape_and_consistency(human):
+    T = look_at([0.0, -4.0, 1.0], [0.0, 0.0, 1.0])
+    cam = _native.Camera(800.0, 320.0, 240.0, 640, 480, T)
+    pose = _native.Pose(human)
+    W = _native.forward_kinematics(human, pose)
+    segs = np.array([0, 6, 12])
+    pts = np.stack([W[k][:3, 3] + W[k][:3, 1] * 0.05 for k in segs])
+    ex, ey = np.array([0.3, -0.2, 1.0]), np.array([0.1, 0.5, -0.4])
+    rows = cam.gradient_rows(human, pose, segs, pts, ex, ey)
+    assert rows.shape == (3, human.nv)
+    for i, k in enumerate(segs):
+        PJ = cam.pixel_jacobian(human, pose, int(k), pts[i])
+        np.testing.assert_allclose(rows[i], ex[i] * PJ[0] + ey[i] * PJ[1], atol=1e-9)
+    with pytest.raises(ValueError, match="E_X"):
+        cam.gradient_rows(human, pose, segs, pts, ex[:2], ey)
+
+
+def test_human_from_joints_follows_given_skeleton():
+    names, P = _native.standard_human_joints(1.6)
+    P = P + [0.3, 0.0, 0.0]
+    m = _native.human_from_joints(names, P)
+    got_names, got = _native.joint_positions(m, _native.Pose(m))
+    lookup = dict(zip(got_names, got))
+    for n, p in zip(names, P):
+        np.testing.assert_allclose(lookup[n], p, atol=1e-9)
