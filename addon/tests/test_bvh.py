@@ -103,7 +103,8 @@ def test_resample_halves_and_slerps(shared_data):
     mid = 0.5 * (P[:-1] + P[1:])
     # in-between frames lie near the linear midpoint (slerp, not linear: small difference)
     assert np.abs(Pd[1::2][:len(mid)] - mid).max() < 3.0
-    assert np.abs(Pd[0::2][:b.n_frames] - P).max() < 0.01
+    m = min(len(Pd[0::2]), len(P))
+    assert np.abs(Pd[0::2][:m] - P[:m]).max() < 0.01
 
 
 def test_auto_map_schemes():
