@@ -1,3 +1,126 @@
-"""Blender side of the schedule area (thin: the work lives in core/ and the native module)."""
+"""Blender side of schedules and scene placement: import a schedule as NLA strips, check
+interference (thin: the work is in schedule_nla.py, interference.py and core/)."""
+import bpy
+from bpy.props import BoolProperty, IntProperty, StringProperty
 
-classes = ()
+from .core.library import LibraryError
+from .core.schedule import ScheduleError
+
+
+class REENACT_OT_import_schedule(bpy.types.Operator):
+    """Lay out a schedule file (seed Fig. 10) as NLA strips on the active character; root
+    motion carries over from strip to strip"""
+    bl_idname = "reenact.import_schedule"
+    bl_label = "Import Schedule"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    filepath: StringProperty(name="Schedule", subtype='FILE_PATH')
+    library: StringProperty(name="Action Library", subtype='FILE_PATH',
+                            description="Library .blend the actions come from; empty: the "
+                                        "preferences' library if it exists, else this file's actions")
+    character: StringProperty(name="Character", description="Armature object (default: active)")
+    link: BoolProperty(name="Link", description="Link the actions instead of appending them",
+                       default=False)
+    filter_glob: StringProperty(default="*.txt;*.schedule;*.sched", options={'HIDDEN'})
+
+    @classmethod
+    def poll(cls, context):
+        return True
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {'RUNNING_MODAL'}
+
+    def execute(self, context):
+        from . import schedule_nla
+
+        obj = bpy.data.objects.get(self.character) if self.character else context.active_object
+        if obj is None or obj.type != 'ARMATURE':
+            self.report({'ERROR'}, "Import Schedule: select a character (an armature) first")
+            return {'CANCELLED'}
+        if not self.filepath:
+            self.report({'ERROR'}, "Import Schedule: no schedule file given")
+            return {'CANCELLED'}
+        library = self.library or _default_library(context)
+        try:
+            tracks = schedule_nla.import_schedule(obj, bpy.path.abspath(self.filepath), library,
+                                                  link=self.link)
+        except (ScheduleError, LibraryError, schedule_nla.ScheduleBuildError) as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        end = schedule_nla.schedule_end(obj)
+        self.report({'INFO'}, f"{obj.name}: {len(tracks)} schedule lines as NLA strips "
+                              f"(to frame {end:.0f})")
+        return {'FINISHED'}
+
+
+def _default_library(context):
+    import os
+
+    from . import library
+
+    try:
+        path = library.resolve_path(None, context)
+    except LibraryError:
+        return ""
+    return path if os.path.exists(path) else ""
+
+
+class REENACT_OT_check_interference(bpy.types.Operator):
+    """Check characters' body solids against each other and against props over the scene's
+    frame range; report the first frame and pair of each interpenetration"""
+    bl_idname = "reenact.check_interference"
+    bl_label = "Check Interference"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    frame_start: IntProperty(name="Start", default=-1, description="-1: the scene's start")
+    frame_end: IntProperty(name="End", default=-1, description="-1: the scene's end")
+    step: IntProperty(name="Step", default=1, min=1)
+    tolerance: bpy.props.FloatProperty(name="Tolerance", default=0.0, min=0.0, unit='LENGTH',
+                                       description="Penetration depth allowed without a report")
+
+    def execute(self, context):
+        from . import interference
+
+        scene = context.scene
+        a = scene.frame_start if self.frame_start < 0 else self.frame_start
+        b = scene.frame_end if self.frame_end < 0 else self.frame_end
+        if b < a:
+            self.report({'ERROR'}, f"Check Interference: end frame {b} is before start frame {a}")
+            return {'CANCELLED'}
+        wm = context.window_manager
+        wm.progress_begin(0, b - a + 1)
+        try:
+            found = interference.check(scene, range(a, b + 1, self.step), tolerance=self.tolerance,
+                                       progress=lambda n, total: wm.progress_update(n))
+        finally:
+            wm.progress_end()
+        scene["reenact_interference"] = [r.describe() for r in found]
+        if not found:
+            self.report({'INFO'}, f"No interference in frames {a}-{b}")
+        else:
+            for r in found:
+                self.report({'WARNING'}, r.describe())
+        return {'FINISHED'}
+
+
+class REENACT_PT_schedule(bpy.types.Panel):
+    bl_label = "Schedule & Placement"
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Reenact"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.active_object
+        if obj is not None and obj.type == 'ARMATURE':
+            layout.label(text=f"Character: {obj.name}", icon='ARMATURE_DATA')
+            if obj.get("reenact_schedule"):
+                layout.label(text=str(obj["reenact_schedule"]), icon='FILE_TEXT')
+        layout.operator("reenact.import_schedule", icon='NLA')
+        layout.operator("reenact.check_interference", icon='MOD_PHYSICS')
+        for line in list(context.scene.get("reenact_interference", []))[:8]:
+            layout.label(text=str(line), icon='ERROR')
+
+
+classes = (REENACT_OT_import_schedule, REENACT_OT_check_interference, REENACT_PT_schedule)
