@@ -1,0 +1,84 @@
+"""Interference check (issue 7): a body running into another body and into a prop is found at
+the frame geometry predicts, with the pair; a clear scene reports nothing."""
+import math
+import os
+import sys
+import unittest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _characters as C  # noqa: E402
+import _harness  # noqa: E402
+
+import bpy  # noqa: E402
+
+from reenact import interference  # noqa: E402
+
+SPEED = 0.05  # metres a frame
+
+
+def _glide(obj, frames, name):
+    """An action moving the character straight ahead (-Y in its own frame) at SPEED."""
+    act = bpy.data.actions.new(name)
+    for f in (1, frames + 1):
+        C.key_root(act, f, (0, -SPEED * (f - 1), 0), 0.0)
+    obj.animation_data_create()
+    obj.animation_data.action = act
+    return act
+
+
+class Interference(unittest.TestCase):
+    def setUp(self):
+        C.reset_file()
+        scene = bpy.context.scene
+        scene.frame_start, scene.frame_end = 1, 30
+
+    def test_body_against_body_at_known_frame(self):
+        # The hero starts 1 m in front of the standing monster (both skeletons at y = 0 in their
+        # own frames) and closes at SPEED: the solids (radius r) touch when the gap is 2r,
+        # i.e. after (1 - 2r) / SPEED frames.
+        hero = C.make_character("hero", (0, 1.0, 0), 0)
+        C.make_character("monster", (0, 0, 0), 0)
+        _glide(hero, 29, "glide")
+        found = interference.check(bpy.context.scene)
+        self.assertEqual(len(found), 1, [r.describe() for r in found])
+        r = found[0]
+        expect = 1 + math.floor((1.0 - 2 * C.RADIUS) / SPEED + 1e-9) + 1
+        self.assertEqual(r.first_frame, expect)
+        self.assertEqual({r.a, r.b}, {"hero", "monster"})
+        self.assertIn(r.segment_a, C.BONES)
+        self.assertGreater(r.depth, 0.0)
+        print(f"reenact: interference hero/monster first at frame {r.first_frame} "
+              f"(predicted {expect}): {r.describe()}")
+
+    def test_body_against_prop_and_operator(self):
+        # A 0.4 m box whose near face is 0.8 m ahead of the hero's shins (radius r):
+        # contact after (0.8 - r) / SPEED frames.
+        hero = C.make_character("hero", (0, 0, 0), 0)
+        _glide(hero, 29, "glide")
+        bpy.ops.mesh.primitive_cube_add(size=0.4, location=(0, -1.0, 0.2))
+        bpy.context.active_object.name = "crate"
+        bpy.context.view_layer.objects.active = hero
+        found = interference.check(bpy.context.scene)
+        self.assertEqual([(r.a, r.b) for r in found], [("hero", "crate")])
+        expect = 1 + math.floor((0.8 - C.RADIUS) / SPEED + 1e-9) + 1
+        self.assertEqual(found[0].first_frame, expect)
+        self.assertIn(found[0].segment_a, ("left_shin", "right_shin"))
+        print(f"reenact: interference hero/crate first at frame {found[0].first_frame} "
+              f"(predicted {expect})")
+        self.assertEqual(bpy.ops.reenact.check_interference(), {'FINISHED'})
+        self.assertTrue(bpy.context.scene["reenact_interference"][0].startswith(f"frame {expect}:"))
+
+    def test_clear_scene(self):
+        hero = C.make_character("hero", (0, 2.0, 0), 0)
+        C.make_character("monster", (0, 0, 0), 0)
+        _glide(hero, 29, "glide")  # stops at y = 0.55: 0.55 > 2r
+        bpy.ops.mesh.primitive_cube_add(size=0.4, location=(2.0, 0, 0.2))
+        bpy.ops.mesh.primitive_plane_add(size=20)
+        bpy.context.active_object.name = "floor"
+        self.assertEqual(interference.check(bpy.context.scene), [])
+        self.assertEqual(bpy.ops.reenact.check_interference(), {'FINISHED'})
+        self.assertEqual(list(bpy.context.scene["reenact_interference"]), [])
+
+
+if __name__ == "__main__":
+    _harness.run()
