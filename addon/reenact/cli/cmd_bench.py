@@ -1,10 +1,42 @@
-"""`./reenact bench` (filled in by its area)."""
+"""`./reenact bench KIND ...`: accuracy and speed benchmarks (numbers come from here, not tests).
+
+Each kind lives in its own module with `add_arguments(parser)` and `run(args)`:
+  synthetic, speed  -> bench_synthetic.py (synthetic films of real mocap, issue 5)
+  model             -> bench_model.py (robot model, issue 3; added by its owner)
+"""
+import importlib
+
 from .common import ReenactError
+
+KINDS = {
+    "synthetic": ("bench_synthetic", "add_synthetic_arguments", "run_synthetic",
+                  "track a synthetic film of real mocap; errors vs truth and baselines"),
+    "speed": ("bench_synthetic", "add_speed_arguments", "run_speed",
+              "tracking fps vs clip size and sample points, beside decoding alone"),
+    "model": ("bench_model", "add_arguments", "run", "robot model kinematics speed/accuracy"),
+}
 
 
 def add_parser(sub):
-    return sub.add_parser("bench", help="(bench: not built yet)", description="Not built yet.")
+    p = sub.add_parser("bench", help="accuracy and speed benchmarks",
+                       description="Accuracy and speed benchmarks (see bench/ and README).")
+    kinds = p.add_subparsers(dest="bench_kind", metavar="KIND")
+    kinds.required = True
+    for kind, (mod, add, _run, help_text) in KINDS.items():
+        try:
+            module = importlib.import_module(f".{mod}", __package__)
+        except ImportError:
+            module = None
+        kp = kinds.add_parser(kind, help=help_text, description=help_text)
+        if module is not None and hasattr(module, add):
+            getattr(module, add)(kp)
+    return p
 
 
 def run(args):
-    raise ReenactError("'bench' is not built yet")
+    mod, _add, fn, _help = KINDS[args.bench_kind]
+    try:
+        module = importlib.import_module(f".{mod}", __package__)
+    except ImportError:
+        raise ReenactError(f"'bench {args.bench_kind}' is not built yet") from None
+    return getattr(module, fn)(args)
