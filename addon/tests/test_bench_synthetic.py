@@ -1,0 +1,62 @@
+"""Pieces of `./reenact bench synthetic` that need no render: camera, keyframes, the interpolation
+baseline and scoring (the render itself checks its camera and armature against the truth)."""
+import os
+
+import numpy as np
+import pytest
+
+from reenact.cli import bench_synthetic as BS
+from reenact.core import quat as Q
+from reenact.core import skeleton_map as SM
+
+
+def test_look_at_is_opencv_and_centres_the_target():
+    T = BS.look_at([1.0, 2.0, 1.0], 90.0, 0.0, 5.0)  # from the actor's left (+X)
+    assert np.allclose(np.linalg.inv(T)[:3, 3], [6.0, 2.0, 1.0])
+    uv, z = BS.project(T, 500.0, 319.5, 239.5, np.array([[1.0, 2.0, 1.0], [1.0, 2.0, 2.0], [1.0, 1.0, 1.0]]))
+    assert np.allclose(uv[0], [319.5, 239.5]) and np.allclose(z, 5.0)
+    assert uv[1, 1] < 239.5          # higher in the world -> higher in the image (y down)
+    assert uv[2, 0] < 319.5          # seen from +X looking -X, world +Y is to the right
+
+
+def test_auto_distance_frames_every_point():
+    pts = np.random.default_rng(1).uniform([-2, -1, 0], [2, 1, 1.8], (200, 3))
+    cam = BS.choose_camera(pts, 30.0, 10.0, None, 35.0, 640, 480)
+    uv, z = BS.project(cam["cam_from_world"], cam["f"], cam["cx"], cam["cy"], pts)
+    assert z.min() > 0 and uv[:, 0].min() >= 0 and uv[:, 0].max() < 640
+    assert uv[:, 1].min() >= 0 and uv[:, 1].max() < 480
+
+
+def test_keyframe_list():
+    assert BS.keyframe_list(120, 30) == [0, 30, 60, 90, 119]
+    assert BS.keyframe_list(121, 30) == [0, 30, 60, 90, 120]
+    assert BS.keyframe_list(50, 0) == [0]
+
+
+def test_interpolation_hits_keyframes_and_slerps_between():
+    rng = np.random.default_rng(2)
+    q = Q.normalize(rng.normal(size=(11, 3, 4)))
+    root = rng.normal(size=(11, 3))
+    R, T = BS.interpolate_keyframes(q, root, [0, 10])
+    assert np.allclose(np.abs(np.sum(R[[0, 10]] * q[[0, 10]], -1)), 1.0)
+    mid = Q.slerp(q[0], q[10], np.full(3, 0.5))
+    assert np.allclose(np.abs(np.sum(R[5] * mid, -1)), 1.0)
+    assert np.allclose(T[5], 0.5 * (root[0] + root[10]))
+    R0, T0 = BS.interpolate_keyframes(q, root, [0])
+    assert np.allclose(R0, q[0]) and np.allclose(T0, root[0])
+
+
+def test_baseline_on_real_mocap(shared_data):
+    m = BS.prepare_motion(os.path.join(shared_data, "mocap", "bandai_dataset-1_walk_normal_001.bvh"),
+                          None, None, (0, 61))
+    assert m["rotations"].shape == (61, 17, 4) and abs(m["fps"] - 30) < 1e-3
+    J = m["joints"]
+    cam = BS.choose_camera(np.concatenate([J[k] for k in J]), 60, 10, None, 35, 640, 480)
+    ks = BS.keyframe_list(61, 30)
+    R, T = BS.interpolate_keyframes(m["rotations"], m["root"], ks)
+    Ji = BS.joints_from_pose(m["rest_model"], R, T)
+    e2, e3 = BS.score(J, Ji, cam, ks, list(SM.SCORED_JOINTS))
+    assert e2.shape == (61, len(SM.SCORED_JOINTS))
+    assert e2[ks].max() < 1e-6                      # exact on keyframes
+    s = BS.summary(e2, e3, ks)
+    assert s["px_median"] > 1.0 and s["mpjpe_mm"] > 10  # a walk is not linear between keyframes
