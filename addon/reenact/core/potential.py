@@ -78,6 +78,7 @@ class _Track:
         self.arc = np.concatenate([[0.0], np.cumsum(step)])
         self.length = float(self.arc[-1])
         self.speed = np.concatenate([step[:1], 0.5 * (step[1:] + step[:-1]), step[-1:]])
+        self.mean_speed = float(step.mean()) if len(step) else 0.0
 
     def time_at(self, arc):
         """Fractional frame where the smooth path has run `arc` metres."""
@@ -182,20 +183,32 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
                     f = f + dodge * frontal * np.linalg.norm(f) * right
                 force += f
             want = wish + force
+            goal = tr.smooth[-1]
+            homing = (a.mode == "avoid" and progress[i] >= max(0.5 * tr.length, tr.length - 2 * lookahead)
+                      and np.linalg.norm(goal - x) < lookahead)
             if np.linalg.norm(want) > 1e-9:
                 desired = np.arctan2(want[1], want[0])
                 turn = np.angle(np.exp(1j * (desired - head[i])))
-                head[i] += float(np.clip(turn, -turn_step, turn_step))
+                # homing in on the goal the turn is free (no circling round it at walking pace)
+                limit = np.pi if homing else turn_step
+                head[i] += float(np.clip(turn, -limit, limit))
             fwd = np.array([np.cos(head[i]), np.sin(head[i])])
             step = speed * fwd
-            if a.mode == "avoid":
-                goal = tr.smooth[-1]
-                if np.linalg.norm(goal - x) <= speed and progress[i] >= tr.length - lookahead:
+            if homing:
+                dist = float(np.linalg.norm(goal - x))
+                v = max(speed, 0.3 * tr.mean_speed)
+                if dist <= v:
                     step = goal - x
                     done[i] = True
+                else:
+                    step = v * fwd
             nx = x + step
-            # no interpenetration: slide along anything we would enter
-            for y, q, r, j in sources:
+            # no interpenetration: slide along what we would enter (fixed ones where they are
+            # now; moving ones are separated after everybody has stepped)
+            now = [(where(j, frame), agents[j].radius, j) for j in range(len(agents))
+                   if j != i and agents[j].mode == "fixed"]
+            now += [(np.asarray(p.position, float)[:2], p.radius, None) for p in props]
+            for y, r, j in now:
                 reach = a.radius + r
                 d = nx - y
                 dist = np.linalg.norm(d)
@@ -213,6 +226,22 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
             if a.mode == "chase" and progress[i] >= tr.length:
                 done[i] = True
         pos = new_pos
+        moving = [i for i, a in enumerate(agents) if a.mode != "fixed"]
+        for ii, i in enumerate(moving):
+            for j in moving[ii + 1:]:
+                d = pos[i] - pos[j]
+                dist = np.linalg.norm(d)
+                reach = agents[i].radius + agents[j].radius
+                if dist < reach:
+                    u = d / dist if dist > 1e-9 else np.array([1.0, 0.0])
+                    push = 0.5 * (reach - dist) * u
+                    pos[i] = pos[i] + push
+                    pos[j] = pos[j] - push
+                    contacts[i] += 1
+                    contacts[j] += 1
+                    for a_, b_ in ((i, j), (j, i)):
+                        if agents[a_].mode == "chase" and agents[a_].target == b_:
+                            caught[a_] = True
         for i in range(len(agents)):
             if active[i]:
                 out[i].append(pos[i].copy())

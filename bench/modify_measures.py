@@ -1,0 +1,14 @@
+#!/usr/bin/env python3
+"""Motion-modification measures before/after (issue 8); same as `./reenact bench modify`.
+Run with the system Python: /usr/bin/python3 bench/modify_measures.py [--speed-gain 1.1]"""
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "addon"))
+
+from reenact.cli import bench_modify  # noqa: E402
+
+parser = argparse.ArgumentParser(description=__doc__)
+bench_modify.add_arguments(parser)
+sys.exit(bench_modify.run(parser.parse_args()))
