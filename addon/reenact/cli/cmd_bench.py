@@ -14,6 +14,8 @@ KINDS = {
     "speed": ("bench_synthetic", "add_speed_arguments", "run_speed",
               "tracking fps vs clip size and sample points, beside decoding alone"),
     "model": ("bench_model", "add_arguments", "run", "robot model kinematics speed/accuracy"),
+    "modify": ("bench_modify", "add_arguments", "run",
+               "motion modification: warping, avoid/chase, foot slide before/after (issue 8)"),
 }
 
 
