@@ -20,7 +20,7 @@ BONES = {
     "right_thigh": ((-0.1, 0, 1.0), (-0.1, 0, 0.55), "pelvis"),
     "right_shin": ((-0.1, 0, 0.55), (-0.1, 0, 0.08), "right_thigh"),
 }
-RADIUS = 0.08  # capsule radius given to every test segment (bone["reenact_solid"])
+RADIUS = 0.08  # capsule radius given to every test segment
 
 
 def make_character(name, location=(0, 0, 0), heading_deg=0.0):
@@ -38,11 +38,13 @@ def make_character(name, location=(0, 0, 0), heading_deg=0.0):
             eb.parent = arm.edit_bones[parent]
             eb.use_connect = False
     bpy.ops.object.mode_set(mode='OBJECT')
-    for b in arm.bones:
-        b["reenact_solid"] = {"type": "capsule", "length": b.length,
-                              "radii_base": [RADIUS, RADIUS], "radii_tip": [RADIUS, RADIUS]}
     for pb in obj.pose.bones:
         pb.rotation_mode = 'QUATERNION'
+        # Solids as the robot model stores them (ops_model._set_solid_props).
+        pb["solid_type"] = "capsule"
+        pb["solid_length"] = pb.bone.length
+        pb["solid_radii_base"] = [RADIUS, RADIUS]
+        pb["solid_radii_tip"] = [RADIUS, RADIUS]
     return obj
 
 

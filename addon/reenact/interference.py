@@ -2,10 +2,11 @@
 against props (meshes, through Blender's BVH tree). Reports the first frame and the pair of each
 interpenetration.
 
-A character is an armature whose bones carry their solid as `bone["reenact_solid"]`
-({type, length, radii_base, radii_tip}, the robot model's Solid); a bone without one gets a
-capsule of radius DEFAULT_RADIUS_FRACTION of its length. A prop is any other visible mesh object
-in the scene (the floor, named `floor` or marked `obj["reenact_floor"]`, is left out).
+A character is an armature whose pose bones carry their segment's solid as the robot model sets
+it (custom properties solid_type, solid_length, solid_radii_base, solid_radii_tip; see
+ops_model); a bone without them gets a capsule of radius DEFAULT_RADIUS_FRACTION of its length.
+A prop is any other visible mesh object not parented to an armature (so not a character's solids
+mesh); the floor (named `floor*` or marked `obj["reenact_floor"]`) is left out.
 """
 from dataclasses import dataclass
 
@@ -40,15 +41,11 @@ class _Body:
         self.obj = obj
         self.local = []
         self.owner = []
-        for b in obj.data.bones:
-            solid = b.get("reenact_solid")
-            solid = solid.to_dict() if hasattr(solid, "to_dict") else None
-            if solid is None:
-                r = max(DEFAULT_RADIUS_FRACTION * b.length, 0.02)
-                solid = {"type": "capsule", "length": b.length, "radii_base": (r, r), "radii_tip": (r, r)}
+        for pb in obj.pose.bones:
+            solid = _solid_of(pb)
             s = solid_spheres(solid)
-            self.local.append((b.name, s))
-            self.owner += [b.name] * len(s)
+            self.local.append((pb.name, s))
+            self.owner += [pb.name] * len(s)
         self.owner = np.array(self.owner, dtype=object)
 
     def world_spheres(self):
@@ -63,37 +60,65 @@ class _Body:
         return np.concatenate(parts)
 
 
+def _solid_of(pb):
+    """The segment's solid as the robot model stores it on the pose bone (ops_model: solid_type,
+    solid_length, solid_radii_base, solid_radii_tip), else a capsule along the bone."""
+    if "solid_length" in pb:
+        return {"type": str(pb.get("solid_type", "capsule")), "length": float(pb["solid_length"]),
+                "radii_base": [float(x) for x in pb.get("solid_radii_base", (0.05, 0.05))],
+                "radii_tip": [float(x) for x in pb.get("solid_radii_tip", pb.get("solid_radii_base", (0.05, 0.05)))]}
+    r = max(DEFAULT_RADIUS_FRACTION * pb.bone.length, 0.02)
+    return {"type": "capsule", "length": pb.bone.length, "radii_base": (r, r), "radii_tip": (r, r)}
+
+
 def _is_floor(obj):
     return obj.get("reenact_floor") or obj.name.lower().startswith("floor")
 
 
-def _prop_tree(obj, depsgraph):
-    ev = obj.evaluated_get(depsgraph)
-    mesh = ev.to_mesh()
-    try:
-        mw = obj.matrix_world
-        verts = [mw @ v.co for v in mesh.vertices]
-        polys = [tuple(p.vertices) for p in mesh.polygons]
-    finally:
-        ev.to_mesh_clear()
-    if not polys:
-        return None
-    return BVHTree.FromPolygons(verts, polys)
+class _PropTree:
+    """A prop's triangles in world space: nearest-surface distance and inside/outside."""
 
+    def __init__(self, obj, depsgraph):
+        ev = obj.evaluated_get(depsgraph)
+        mesh = ev.to_mesh()
+        try:
+            mw = obj.matrix_world
+            verts = [mw @ v.co for v in mesh.vertices]
+            polys = [tuple(p.vertices) for p in mesh.polygons]
+        finally:
+            ev.to_mesh_clear()
+        self.tree = BVHTree.FromPolygons(verts, polys) if polys else None
+        if verts:
+            a = np.array([tuple(v) for v in verts])
+            self.lo, self.hi = a.min(axis=0), a.max(axis=0)
 
-def _prop_depth(tree, spheres, owner):
-    """Deepest penetration of body spheres into a prop: (depth, segment)."""
-    best = (-1e9, None)
-    for (x, y, z, r), seg in zip(spheres, owner):
-        hit = tree.find_nearest((x, y, z))
-        if hit[0] is None:
-            continue
-        loc, normal, _i, dist = hit
-        inside = normal.dot((x - loc.x, y - loc.y, z - loc.z)) < 0.0
-        depth = r + dist if inside else r - dist
-        if depth > best[0]:
-            best = (depth, seg)
-    return best
+    def inside(self, p):
+        """Ray parity along +Z (a closed mesh: an odd number of crossings means inside)."""
+        if np.any(np.asarray(p) < self.lo) or np.any(np.asarray(p) > self.hi):
+            return False
+        from mathutils import Vector
+
+        origin, up, crossings = Vector(p), Vector((0.0, 0.0, 1.0)), 0
+        for _ in range(256):
+            hit = self.tree.ray_cast(origin, up)
+            if hit[0] is None:
+                break
+            crossings += 1
+            origin = hit[0] + up * 1e-5
+        return crossings % 2 == 1
+
+    def depth(self, spheres, owner):
+        """Deepest penetration of body spheres into the prop: (depth, segment)."""
+        best = (-1e9, None)
+        for (x, y, z, r), seg in zip(spheres, owner):
+            hit = self.tree.find_nearest((x, y, z))
+            if hit[0] is None:
+                continue
+            dist = hit[3]
+            d = r + dist if self.inside((x, y, z)) else r - dist
+            if d > best[0]:
+                best = (d, seg)
+        return best
 
 
 def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, step=1,
@@ -113,8 +138,8 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
     found = {}
     try:
         scene.frame_set(frames[0])
-        trees = [(p, _prop_tree(p, bpy.context.evaluated_depsgraph_get())) for p in props]
-        trees = [(p, t) for p, t in trees if t is not None]
+        trees = [(p, _PropTree(p, bpy.context.evaluated_depsgraph_get())) for p in props]
+        trees = [(p, t) for p, t in trees if t.tree is not None]
         for n, f in enumerate(frames):
             scene.frame_set(f)
             world = [b.world_spheres() for b in bodies]
@@ -124,7 +149,7 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
                     if depth > tolerance:
                         _note(found, bodies[i].obj.name, bodies[j].obj.name, sa, sb, f, depth)
                 for p, tree in trees:
-                    depth, seg = _prop_depth(tree, world[i], bodies[i].owner)
+                    depth, seg = tree.depth(world[i], bodies[i].owner)
                     if depth > tolerance:
                         _note(found, bodies[i].obj.name, p.name, seg, p.name, f, depth)
             if progress:

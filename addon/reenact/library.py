@@ -114,7 +114,7 @@ def _idprop_safe(value):
 
 def _write_blend(tmp, blocks):
     """The one call that writes library bytes (kept apart so a fault can be injected in tests)."""
-    bpy.data.libraries.write(tmp, set(blocks), fake_user=True, compress=False)
+    bpy.data.libraries.write(tmp, set(blocks), fake_user=True, compress=True)
 
 
 class _Rewrite:

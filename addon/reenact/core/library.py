@@ -50,12 +50,14 @@ def check_writable(path):
 
 
 class LibraryLock:
-    """An exclusive, non-blocking lock on `<library>.lock`, so two Blender sessions never write
-    the same library at once; the second one gets a clear 'locked' error instead of waiting."""
+    """An exclusive, non-blocking lock on `.<library>.lock` beside it, so two Blender sessions
+    never write the same library at once; the second one gets a clear 'locked' error instead of
+    waiting. (The empty lock file stays: removing it would race with a second writer.)"""
 
     def __init__(self, path):
         self.path = path
-        self.lock_path = path + ".lock"
+        folder, name = os.path.split(os.path.abspath(path))
+        self.lock_path = os.path.join(folder, f".{name}.lock")
         self._fd = None
 
     def __enter__(self):
