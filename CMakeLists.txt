@@ -35,6 +35,9 @@ if(REENACT_BUILD_TESTS)
   # Test names are Suite.case; suites are named by area (jacobian, kinematics, visibility, ...)
   # so `ctest -R jacobian` selects an area.
   gtest_discover_tests(reenact_tests DISCOVERY_TIMEOUT 60)
+  # visibility tests compare projection with cv::projectPoints (calib3d; tests only).
+  find_package(OpenCV REQUIRED COMPONENTS calib3d)
+  target_link_libraries(reenact_tests PRIVATE opencv_calib3d)
 endif()
 
 if(REENACT_BUILD_PYTHON)
@@ -67,4 +70,11 @@ if(REENACT_BUILD_PYTHON)
   # The add-on finds the module inside its own package.
   set_target_properties(_native PROPERTIES
     LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/addon/reenact)
+endif()
+
+# Model benchmark (`./reenact bench model`): FK + Jacobian + visibility cost.
+option(REENACT_BUILD_BENCH "Build the benchmarks in bench/" ON)
+if(REENACT_BUILD_BENCH)
+  add_executable(bench_model ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_model.cpp)
+  target_link_libraries(bench_model PRIVATE reenact_core)
 endif()

@@ -1,0 +1,360 @@
+// Surface sampling, z-buffer rasterisation of the solids, visible sample points.
+#include "reenact/visibility.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace reenact {
+
+namespace {
+
+constexpr double kNear = 1e-3;  // metres: triangles closer than this to the camera are skipped
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+double ellipse_perimeter(double a, double b) {  // Ramanujan's first approximation
+  return M_PI * (3.0 * (a + b) - std::sqrt((3.0 * a + b) * (a + 3.0 * b)));
+}
+
+int count_for(double length, double spacing, int minimum) {
+  return std::max(minimum, static_cast<int>(std::lround(length / spacing)));
+}
+
+// Capsule's radius and axis range, clamped so a short capsule is a sphere.
+void capsule_axis(const Solid& s, double& r, double& y0, double& y1) {
+  r = std::min(s.radii_base.x(), 0.5 * s.length);
+  y0 = r;
+  y1 = s.length - r;
+}
+
+void ring_points(int segment, double a, double b, double y, double ny, int n, double phase,
+                 std::vector<SurfaceSample>& out, double na, double nb) {
+  // Points (a cos, y, b sin) with normals from (na cos, ny, nb sin) normalised.
+  for (int j = 0; j < n; ++j) {
+    const double phi = (j + phase) * 2.0 * M_PI / n;
+    const double c = std::cos(phi), s = std::sin(phi);
+    SurfaceSample p;
+    p.segment = segment;
+    p.p_segment = Vec3(a * c, y, b * s);
+    p.n_segment = Vec3(na * c, ny, nb * s).normalized();
+    out.push_back(p);
+  }
+}
+
+}  // namespace
+
+void sample_solid(const Solid& solid, int segment, double spacing, std::vector<SurfaceSample>& out) {
+  if (!(spacing > 0.0)) throw std::invalid_argument("sample_solid: spacing must be > 0");
+  const double L = solid.length;
+  if (!(L > 0.0)) return;
+  switch (solid.type) {
+    case SolidType::TaperedCylinder: {
+      const double a0 = std::max(solid.radii_base.x(), 1e-6), b0 = std::max(solid.radii_base.y(), 1e-6);
+      const double a1 = std::max(solid.radii_tip.x(), 1e-6), b1 = std::max(solid.radii_tip.y(), 1e-6);
+      const double da = (a1 - a0) / L, db = (b1 - b0) / L;
+      const int rings = count_for(L, spacing, 1);
+      for (int i = 0; i < rings; ++i) {
+        const double t = (i + 0.5) / rings;
+        const double a = a0 + t * (a1 - a0), b = b0 + t * (b1 - b0);
+        const int n = count_for(ellipse_perimeter(a, b), spacing, 4);
+        // Normal of (x/a(y))^2 + (z/b(y))^2 = 1 at (a cos, y, b sin): (cos/a, -(cos^2 a'/a + sin^2 b'/b), sin/b);
+        // the y part depends on phi, so compute per point.
+        const double phase = (i % 2) ? 0.5 : 0.0;
+        for (int j = 0; j < n; ++j) {
+          const double phi = (j + phase) * 2.0 * M_PI / n;
+          const double c = std::cos(phi), s = std::sin(phi);
+          SurfaceSample p;
+          p.segment = segment;
+          p.p_segment = Vec3(a * c, t * L, b * s);
+          p.n_segment = Vec3(c / a, -(c * c * da / a + s * s * db / b), s / b).normalized();
+          out.push_back(p);
+        }
+      }
+      break;
+    }
+    case SolidType::Ellipsoid: {
+      const double a = std::max(solid.radii_base.x(), 1e-6), b = std::max(solid.radii_base.y(), 1e-6);
+      const double c = 0.5 * L;
+      const int rings = count_for(M_PI * 0.5 * (0.5 * (a + b) + c), spacing, 2);
+      for (int i = 0; i < rings; ++i) {
+        const double th = (i + 0.5) * M_PI / rings;
+        const double st = std::sin(th), ct = std::cos(th);
+        const int n = count_for(ellipse_perimeter(a * st, b * st), spacing, 3);
+        // point (a st cos, c - c ct, b st sin); normal (st cos / a, -ct / c, st sin / b)
+        ring_points(segment, a * st, b * st, c - c * ct, -ct / c, n, (i % 2) ? 0.5 : 0.0, out, st / a, st / b);
+      }
+      break;
+    }
+    case SolidType::Capsule: {
+      double r, y0, y1;
+      capsule_axis(solid, r, y0, y1);
+      if (!(r > 0.0)) return;
+      const int n = count_for(2.0 * M_PI * r, spacing, 4);
+      const int rings = y1 > y0 ? static_cast<int>(std::lround((y1 - y0) / spacing)) : 0;
+      for (int i = 0; i < rings; ++i)
+        ring_points(segment, r, r, y0 + (i + 0.5) * (y1 - y0) / rings, 0.0, n, (i % 2) ? 0.5 : 0.0, out, 1.0, 1.0);
+      const int cap_rings = count_for(0.5 * M_PI * r, spacing, 1);
+      for (int i = 0; i < cap_rings; ++i) {
+        const double th = (i + 0.5) * 0.5 * M_PI / cap_rings;  // from the pole
+        const double st = std::sin(th), ct = std::cos(th);
+        const int m = count_for(2.0 * M_PI * r * st, spacing, 3);
+        ring_points(segment, r * st, r * st, y0 - r * ct, -ct, m, 0.0, out, st, st);
+        ring_points(segment, r * st, r * st, y1 + r * ct, ct, m, 0.5, out, st, st);
+      }
+      break;
+    }
+  }
+}
+
+void sample_surface(const Model& model, const Data& data, const Camera& camera, double points_per_pixel,
+                    std::vector<SurfaceSample>& out) {
+  if (!(points_per_pixel > 0.0)) throw std::invalid_argument("sample_surface: points_per_pixel must be > 0");
+  out.clear();
+  const double root_density = std::sqrt(points_per_pixel);
+  for (std::size_t k = 0; k < model.size(); ++k) {
+    const Solid& s = model.segments[k].solid;
+    const Vec3 centre = camera.cam_from_world * (data.world_from_segment[k] * Vec3(0, 0.5 * s.length, 0));
+    if (centre.z() <= kNear) continue;  // behind the camera: nothing to see
+    // One pixel spans z / f metres at depth z; never finer than 0.1 mm.
+    const double spacing = std::max(centre.z() / (camera.f * root_density), 1e-4);
+    sample_solid(s, static_cast<int>(k), spacing, out);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// BodyRaster
+
+BodyRaster::BodyRaster(const Model& model, int sides) {
+  sides = std::max(sides, 6);
+  meshes_.resize(model.size());
+  for (std::size_t k = 0; k < model.size(); ++k) {
+    const Solid& s = model.segments[k].solid;
+    Mesh& m = meshes_[k];
+    const double L = s.length;
+    double lo = 0.01 * L, hi = 0.99 * L;  // axis range used to orient faces outward
+    auto add_ring = [&](double a, double b, double y) {
+      for (int j = 0; j < sides; ++j) {
+        const double phi = j * 2.0 * M_PI / sides;
+        m.vertices.emplace_back(a * std::cos(phi), y, b * std::sin(phi));
+      }
+    };
+    auto stitch = [&](int r0, int r1) {  // quads between two rings starting at vertex r0, r1
+      for (int j = 0; j < sides; ++j) {
+        const int j1 = (j + 1) % sides;
+        m.faces.emplace_back(r0 + j, r0 + j1, r1 + j1);
+        m.faces.emplace_back(r0 + j, r1 + j1, r1 + j);
+      }
+    };
+    auto fan = [&](int centre, int ring) {
+      for (int j = 0; j < sides; ++j) m.faces.emplace_back(centre, ring + j, ring + (j + 1) % sides);
+    };
+    if (!(L > 0.0)) continue;
+    switch (s.type) {
+      case SolidType::TaperedCylinder: {
+        add_ring(s.radii_base.x(), s.radii_base.y(), 0.0);
+        add_ring(s.radii_tip.x(), s.radii_tip.y(), L);
+        stitch(0, sides);
+        m.vertices.emplace_back(0, 0, 0);
+        m.vertices.emplace_back(0, L, 0);
+        fan(2 * sides, 0);
+        fan(2 * sides + 1, sides);
+        break;
+      }
+      case SolidType::Ellipsoid: {
+        const double a = s.radii_base.x(), b = s.radii_base.y(), c = 0.5 * L;
+        const int lat = std::max(6, sides / 2);
+        for (int i = 1; i < lat; ++i) {
+          const double th = i * M_PI / lat;
+          add_ring(a * std::sin(th), b * std::sin(th), c - c * std::cos(th));
+        }
+        for (int i = 0; i + 1 < lat - 1; ++i) stitch(i * sides, (i + 1) * sides);
+        const int pole0 = static_cast<int>(m.vertices.size());
+        m.vertices.emplace_back(0, 0, 0);
+        m.vertices.emplace_back(0, L, 0);
+        fan(pole0, 0);
+        fan(pole0 + 1, (lat - 2) * sides);
+        lo = hi = c;
+        break;
+      }
+      case SolidType::Capsule: {
+        double r, y0, y1;
+        capsule_axis(s, r, y0, y1);
+        const int lat = std::max(3, sides / 4);  // rings per hemisphere, equator included
+        int rings = 0;
+        for (int i = 1; i <= lat; ++i, ++rings) {
+          const double th = i * 0.5 * M_PI / lat;
+          add_ring(r * std::sin(th), r * std::sin(th), y0 - r * std::cos(th));
+        }
+        for (int i = lat; i >= 1; --i, ++rings) {
+          const double th = i * 0.5 * M_PI / lat;
+          add_ring(r * std::sin(th), r * std::sin(th), y1 + r * std::cos(th));
+        }
+        for (int i = 0; i + 1 < rings; ++i) stitch(i * sides, (i + 1) * sides);
+        const int pole0 = static_cast<int>(m.vertices.size());
+        m.vertices.emplace_back(0, 0, 0);
+        m.vertices.emplace_back(0, L, 0);
+        fan(pole0, 0);
+        fan(pole0 + 1, (rings - 1) * sides);
+        lo = y0;
+        hi = y1;
+        break;
+      }
+    }
+    // Orient every face outward: its normal must point away from the nearest axis point.
+    for (auto& f : m.faces) {
+      const Vec3 &v0 = m.vertices[f[0]], &v1 = m.vertices[f[1]], &v2 = m.vertices[f[2]];
+      const Vec3 c = (v0 + v1 + v2) / 3.0;
+      const Vec3 ref(0.0, std::clamp(c.y(), lo, hi), 0.0);
+      if ((v1 - v0).cross(v2 - v0).dot(c - ref) < 0.0) std::swap(f[1], f[2]);
+    }
+  }
+}
+
+void BodyRaster::render(const Model& model, const Data& data, const Camera& camera) {
+  if (model.size() != meshes_.size())
+    throw std::invalid_argument("BodyRaster::render: the raster was made for a model with " +
+                                std::to_string(meshes_.size()) + " segments, not " + std::to_string(model.size()));
+  if (camera.width <= 0 || camera.height <= 0) throw std::invalid_argument("BodyRaster::render: empty camera image");
+  if (camera.width != width_ || camera.height != height_) {
+    width_ = camera.width;
+    height_ = camera.height;
+    depth_.assign(static_cast<std::size_t>(width_) * height_, kInf);
+    label_.assign(static_cast<std::size_t>(width_) * height_, -1);
+  } else {
+    for (int y = y0; y < y1; ++y) {
+      std::fill_n(depth_.begin() + static_cast<std::size_t>(y) * width_ + x0, x1 - x0, kInf);
+      std::fill_n(label_.begin() + static_cast<std::size_t>(y) * width_ + x0, x1 - x0, std::int16_t(-1));
+    }
+  }
+  int bx0 = width_, by0 = height_, bx1 = 0, by1 = 0;
+  const double f = camera.f, cx = camera.cx, cy = camera.cy;
+  for (std::size_t k = 0; k < meshes_.size(); ++k) {
+    const Mesh& mesh = meshes_[k];
+    const Isometry3 cam_from_segment = camera.cam_from_world * data.world_from_segment[k];
+    scratch_cam_.resize(mesh.vertices.size());
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) scratch_cam_[i] = cam_from_segment * mesh.vertices[i];
+    const std::int16_t lab = static_cast<std::int16_t>(k);
+    for (const auto& face : mesh.faces) {
+      const Vec3 &p0 = scratch_cam_[face[0]], &p1 = scratch_cam_[face[1]], &p2 = scratch_cam_[face[2]];
+      if (p0.z() < kNear || p1.z() < kNear || p2.z() < kNear) continue;
+      if ((p1 - p0).cross(p2 - p0).dot(p0) >= 0.0) continue;  // back-facing
+      const double X0 = f * p0.x() / p0.z() + cx, Y0 = f * p0.y() / p0.z() + cy;
+      const double X1 = f * p1.x() / p1.z() + cx, Y1 = f * p1.y() / p1.z() + cy;
+      const double X2 = f * p2.x() / p2.z() + cx, Y2 = f * p2.y() / p2.z() + cy;
+      const double area = (X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0);
+      if (std::abs(area) < 1e-12) continue;
+      const int xa = std::max(0, static_cast<int>(std::ceil(std::min({X0, X1, X2}))));
+      const int xb = std::min(width_ - 1, static_cast<int>(std::floor(std::max({X0, X1, X2}))));
+      const int ya = std::max(0, static_cast<int>(std::ceil(std::min({Y0, Y1, Y2}))));
+      const int yb = std::min(height_ - 1, static_cast<int>(std::floor(std::max({Y0, Y1, Y2}))));
+      if (xa > xb || ya > yb) continue;
+      const double inv_area = 1.0 / area;
+      const double w0 = 1.0 / p0.z(), w1 = 1.0 / p1.z(), w2 = 1.0 / p2.z();
+      // Barycentric weights are affine in (x, y): l_i = A_i x + B_i y + C_i.
+      const double A0 = (Y1 - Y2) * inv_area, B0 = (X2 - X1) * inv_area, C0 = (X1 * Y2 - X2 * Y1) * inv_area;
+      const double A1 = (Y2 - Y0) * inv_area, B1 = (X0 - X2) * inv_area, C1 = (X2 * Y0 - X0 * Y2) * inv_area;
+      const double Aw = A0 * w0 + A1 * w1 + (-A0 - A1) * w2;
+      bool drew = false;
+      for (int y = ya; y <= yb; ++y) {
+        double l0 = A0 * xa + B0 * y + C0, l1 = A1 * xa + B1 * y + C1;
+        double inv_z = l0 * w0 + l1 * w1 + (1.0 - l0 - l1) * w2;
+        float* drow = depth_.data() + static_cast<std::size_t>(y) * width_;
+        std::int16_t* lrow = label_.data() + static_cast<std::size_t>(y) * width_;
+        for (int x = xa; x <= xb; ++x, l0 += A0, l1 += A1, inv_z += Aw) {
+          if (l0 < -1e-9 || l1 < -1e-9 || l0 + l1 > 1.0 + 1e-9) continue;
+          const float z = static_cast<float>(1.0 / inv_z);
+          if (z < drow[x]) {
+            drow[x] = z;
+            lrow[x] = lab;
+            drew = true;
+          }
+        }
+      }
+      if (drew) {
+        bx0 = std::min(bx0, xa);
+        by0 = std::min(by0, ya);
+        bx1 = std::max(bx1, xb + 1);
+        by1 = std::max(by1, yb + 1);
+      }
+    }
+  }
+  // Remember the union with the previous box only as the box to clear next time.
+  if (bx0 < bx1) {
+    x0 = bx0;
+    y0 = by0;
+    x1 = bx1;
+    y1 = by1;
+  } else {
+    x0 = y0 = x1 = y1 = 0;
+  }
+}
+
+bool BodyRaster::surface_at(const Data& data, const Camera& camera, int x, int y, int& segment, Vec3& p_segment,
+                            double& depth) const {
+  if (x < 0 || y < 0 || x >= width_ || y >= height_) return false;
+  const int lab = label_at(x, y);
+  if (lab < 0) return false;
+  segment = lab;
+  depth = depth_at(x, y);
+  const Vec3 p_cam(depth * (x - camera.cx) / camera.f, depth * (y - camera.cy) / camera.f, depth);
+  p_segment = (camera.cam_from_world * data.world_from_segment[lab]).inverse() * p_cam;
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Visibility
+
+void visible_points(const Model& model, const Data& data, const Camera& camera,
+                    const std::vector<SurfaceSample>& samples, const BodyRaster& raster,
+                    const VisibilityOptions& options, std::vector<VisiblePoint>& out) {
+  out.clear();
+  if (raster.width() != camera.width || raster.height() != camera.height)
+    throw std::invalid_argument("visible_points: raster was rendered at another resolution than the camera");
+  const Vec3 centre = camera.center_world();
+  const int w = camera.width, h = camera.height, m = std::max(options.silhouette_margin, 0);
+  const int nseg = static_cast<int>(model.size());
+  for (const SurfaceSample& s : samples) {
+    if (s.segment < 0 || s.segment >= nseg) throw std::invalid_argument("visible_points: sample segment out of range");
+    const Isometry3& W = data.world_from_segment[s.segment];
+    const Vec3 p = W * s.p_segment;
+    const Vec3 n = W.linear() * s.n_segment;
+    const Vec3 ray = p - centre;
+    const double cos_view = n.dot(ray) / ray.norm();
+    if (cos_view >= 0.0) continue;  // faces away from the camera
+    const Vec3 pc = camera.cam_from_world * p;
+    if (pc.z() <= kNear) continue;
+    const double X = camera.f * pc.x() / pc.z() + camera.cx, Y = camera.f * pc.y() / pc.z() + camera.cy;
+    const int ix = static_cast<int>(std::lround(X)), iy = static_cast<int>(std::lround(Y));
+    if (ix < 0 || iy < 0 || ix >= w || iy >= h) continue;
+    const float zb = raster.depth_at(ix, iy);
+    if (pc.z() > zb + options.depth_tolerance) continue;  // hidden behind a nearer solid
+    bool edge = -cos_view < options.grazing_cos || !std::isfinite(zb);
+    // Any background or depth jump within the margin square makes it a silhouette point.
+    if (!edge && m > 0) {
+      if (ix < m || iy < m || ix + m >= w || iy + m >= h) {
+        edge = true;
+      } else {
+        for (int qy = iy - m; qy <= iy + m && !edge; ++qy) {
+          const float* row = raster.depth().data() + static_cast<std::size_t>(qy) * w;
+          for (int qx = ix - m; qx <= ix + m; ++qx)
+            if (!(std::abs(row[qx] - zb) <= options.depth_jump)) {  // also true for +inf
+              edge = true;
+              break;
+            }
+        }
+      }
+    }
+    if (edge && options.drop_silhouette) continue;
+    VisiblePoint v;
+    v.segment = s.segment;
+    v.p_segment = s.p_segment;
+    v.p_world = p;
+    v.pixel = Eigen::Vector2d(X, Y);
+    v.depth = pc.z();
+    v.near_silhouette = edge;
+    out.push_back(v);
+  }
+}
+
+}  // namespace reenact
