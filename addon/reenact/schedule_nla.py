@@ -177,7 +177,7 @@ def _write_action(name, frames, per_bone):
                 co[0::2] = frames
                 co[1::2] = values
                 fc.keyframe_points.foreach_set("co", co)
-                fc.keyframe_points.foreach_set("interpolation", [2] * len(values))  # LINEAR
+                fc.keyframe_points.foreach_set("interpolation", [2] * len(values))  # BEZIER: smooth between frames at speed != 1
                 fc.update()
     return act
 

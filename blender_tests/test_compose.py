@@ -1,0 +1,127 @@
+"""Scene composition (issue 7): the sample scene file gives two robot-model characters whose NLA
+strips follow their schedule files, placed at their start positions and headings, root motion
+continuous; a scene whose schedule names an unknown action or has a bad line fails with
+file:line and leaves an existing output untouched."""
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import sys
+import unittest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _harness  # noqa: E402
+
+import bpy  # noqa: E402
+
+from reenact import compose  # noqa: E402
+from reenact.core import schedule as sch  # noqa: E402
+from reenact.core import scene_file as sf  # noqa: E402
+
+SAMPLE = os.path.join(_harness.ROOT, "sample_scenes", "two_walkers")
+OUT = os.path.join(_harness.OUT, "compose")
+
+
+def _cli(*args):
+    env = dict(os.environ)
+    env.pop("REENACT_TEST_RESULT", None)
+    proc = subprocess.run([os.path.join(_harness.ROOT, "reenact"), *args], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, env=env, timeout=600)
+    return proc.returncode, proc.stderr
+
+
+def _copy_sample(name):
+    d = os.path.join(OUT, name)
+    shutil.rmtree(d, ignore_errors=True)
+    shutil.copytree(SAMPLE, d, ignore=shutil.ignore_patterns("make_library.py", ".*"))
+    return d
+
+
+class Compose(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        os.makedirs(OUT, exist_ok=True)
+        bpy.ops.wm.read_homefile(use_empty=True)
+        cls.spec = sf.parse_file(os.path.join(SAMPLE, "scene.toml"))
+        cls.summary = compose.compose(cls.spec)
+
+    def test_characters_and_strips_follow_the_files(self):
+        self.assertEqual(self.summary["characters"], {"hero": 4, "monster": 4})
+        for ch in self.spec.characters:
+            obj = bpy.data.objects[ch.name]
+            self.assertEqual(obj.type, 'ARMATURE')
+            schedule = sch.parse_file(ch.schedule)
+            tracks = [t for t in obj.animation_data.nla_tracks if t.name.startswith("reenact ")]
+            self.assertEqual(len(tracks), len(schedule.lines))
+            for line, track in zip(schedule.lines, tracks):
+                strip = track.strips[0]
+                self.assertEqual(strip.action["reenact_source_action"], line.action)
+                self.assertEqual(strip.frame_start, line.start)
+                self.assertAlmostEqual(strip.scale, 1 / line.speed, places=5)
+                self.assertAlmostEqual(strip.blend_in, line.blend)
+            self.assertAlmostEqual(obj.rotation_euler.z, math.radians(ch.heading), places=5)
+
+    def test_start_positions_and_continuity(self):
+        scene = bpy.context.scene
+        worst = 0.0
+        for ch in self.spec.characters:
+            obj = bpy.data.objects[ch.name]
+            root = next(b for b in obj.data.bones if b.parent is None).name
+            pos = []
+            for f in range(scene.frame_start, scene.frame_end + 1):
+                scene.frame_set(f)
+                pos.append((obj.matrix_world @ obj.pose.bones[root].head).copy())
+            self.assertAlmostEqual(pos[0].x, ch.position[0], delta=0.02)
+            self.assertAlmostEqual(pos[0].y, ch.position[1], delta=0.02)
+            steps = [(b - a).length for a, b in zip(pos, pos[1:])]
+            worst = max(worst, max(steps))
+            self.assertLess(max(steps), 0.12, f"{ch.name}: root jumps {max(steps):.3f} m")
+        print(f"reenact: robot-model characters, largest root step over the shot: {worst * 100:.1f} cm")
+
+    def test_scene_settings(self):
+        scene = bpy.context.scene
+        self.assertEqual(scene.camera.data.lens, 35)
+        self.assertIn("floor", bpy.data.objects)
+        self.assertIn("crate", bpy.data.objects)
+        self.assertEqual(scene.render.fps, 24)
+        self.assertEqual(list(scene["reenact_interference"]), [])
+
+
+class BadScenes(unittest.TestCase):
+    def test_unknown_action_changes_nothing(self):
+        d = _copy_sample("unknown_action")
+        with open(os.path.join(d, "hero.schedule"), "a") as f:
+            f.write("80     backflip\n")
+        out = os.path.join(d, "scene.blend")
+        with open(out, "wb") as f:
+            f.write(b"previous result")
+        digest = hashlib.sha256(open(out, "rb").read()).hexdigest()
+        rc, err = _cli("compose", os.path.join(d, "scene.toml"), "--out", out)
+        self.assertEqual(rc, 1)
+        lines = err.strip().splitlines()
+        self.assertIn(f"{os.path.join(d, 'hero.schedule')}:6:8: unknown action 'backflip'", lines[-1])
+        self.assertEqual(hashlib.sha256(open(out, "rb").read()).hexdigest(), digest)
+        self.assertNotIn("Traceback", err)
+
+    def test_bad_line_fails_before_blender(self):
+        d = _copy_sample("bad_line")
+        with open(os.path.join(d, "monster.schedule"), "a") as f:
+            f.write("60     walk   -2\n")
+        rc, err = _cli("compose", os.path.join(d, "scene.toml"), "--out", os.path.join(d, "x.blend"))
+        self.assertEqual(rc, 1)
+        self.assertEqual(len(err.strip().splitlines()), 1, err)
+        self.assertIn("monster.schedule:6:15: expected a speed > 0", err)
+        self.assertFalse(os.path.exists(os.path.join(d, "x.blend")))
+
+    def test_bad_scene_file(self):
+        d = _copy_sample("bad_scene")
+        with open(os.path.join(d, "scene.toml"), "a") as f:
+            f.write("\n[[props]]\nprimitive = \"torus\"\n")
+        rc, err = _cli("compose", os.path.join(d, "scene.toml"), "--out", os.path.join(d, "x.blend"))
+        self.assertEqual(rc, 1)
+        self.assertRegex(err, r"scene\.toml:\d+:1: props\[1\]\.primitive: expected one of")
+
+
+if __name__ == "__main__":
+    _harness.run()
