@@ -162,3 +162,46 @@ def test_transfer_reproduces_mocap_joints(shared_data, name, mean_mm):
     assert abs(np.linalg.norm(r["left_ankle"] - r["left_knee"]) - L["left_ankle"]) < 1e-9
     q = rm.local_from_deltas(D)
     assert np.allclose(rm.deltas_from_local(q), D, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["bandai_dataset-1_punch_normal_001.bvh", "cmu_131_01.bvh"])
+def test_hinge_projection_keeps_joints(shared_data, name):
+    """Elbows and knees become rotations about their rest X only, and no joint moves."""
+    sk = SM.MappedSkeleton(B.load(os.path.join(shared_data, "mocap", name)))
+    rm = SM.RestModel(sk.rest_joints())
+    D, root = SM.transfer(sk, rm)
+    D2 = SM.hinge_project(rm, D)
+    J, J2 = rm.joint_positions(D, root), rm.joint_positions(D2, root)
+    assert max(np.abs(J2[j] - J[j]).max() for j in J) < 1e-9
+    q = rm.local_from_deltas(D2)
+    hinge = [rm.names.index(h) for h in SM.HINGES]
+    assert np.abs(q[:, hinge, 2:]).max() < 1e-9
+    angle = 2 * np.arctan2(q[:, hinge, 1], q[:, hinge, 0])
+    assert angle.min() > -0.1 and angle.max() < 2.7
+    # before projection the mocap elbows do twist: the test is not vacuous
+    q0 = rm.local_from_deltas(D)
+    assert np.abs(q0[:, hinge, 2:]).max() > 0.05
+
+
+def test_rest_frames_match_native_model(shared_data):
+    from reenact import native
+    if not native.available():
+        pytest.skip(native.status())
+    N = native.require()
+    sk = SM.MappedSkeleton(B.load(os.path.join(shared_data, "mocap", "bandai_dataset-1_walk_normal_001.bvh")))
+    rest = sk.rest_joints()
+    model = N.human_from_joints(list(rest), np.array(list(rest.values())))
+    rm = SM.RestModel(rest)
+    assert list(model.segment_names) == rm.names
+    for k, n in enumerate(rm.names):
+        W = np.asarray(model.world_from_segment_rest(n))
+        assert np.allclose(W[:3, :3], rm.rest_rot[k], atol=1e-9), n
+        assert np.allclose(W[:3, 3], rest[rm.origin[k]], atol=1e-9), n
+    D, root = SM.transfer(sk, rm)
+    q = rm.local_from_deltas(SM.hinge_project(rm, D))
+    J = rm.joint_positions(SM.hinge_project(rm, D), root)
+    p = N.Pose(model)
+    p.rotations, p.root_translation = q[40], root[40]
+    names, P = N.joint_positions(model, p)
+    for i, j in enumerate(names):
+        assert np.allclose(P[i], J[j][40], atol=1e-9), j

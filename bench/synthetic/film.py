@@ -321,7 +321,7 @@ def main():
                    ((0.22, 0.3, 0.38), (0.55, 0.52, 0.45)))
     sun = bpy.data.lights.new("sun", "SUN")
     sun.energy = 2.2
-    sun.angle = 0.2
+    sun.angle = 0.05
     so = bpy.data.objects.new("sun", sun)
     so.rotation_euler = (0.7, 0.2, 0.6)
     scene.collection.objects.link(so)
@@ -354,11 +354,13 @@ def main():
     scene.cycles.device = "CPU"
     scene.cycles.samples = samples
     scene.cycles.use_denoising = False
-    scene.cycles.max_bounces = 2
-    scene.cycles.diffuse_bounces = 1
-    scene.cycles.glossy_bounces = 1
+    # direct light only (sun + sky): a few samples give a clean enough image, fast
+    bounces = int(os.environ.get("REENACT_FILM_BOUNCES", "0"))
+    scene.cycles.max_bounces = bounces
+    scene.cycles.diffuse_bounces = bounces
+    scene.cycles.glossy_bounces = bounces
     scene.cycles.transmission_bounces = 0
-    scene.cycles.transparent_max_bounces = 2
+    scene.cycles.transparent_max_bounces = 0
     scene.cycles.seed = 0
     scene.cycles.use_adaptive_sampling = False
     scene.view_layers[0].cycles.use_denoising = False

@@ -44,7 +44,7 @@ def add_synthetic_arguments(p):
     p.add_argument("--look", choices=("clean", "film"), default="clean",
                    help="film: grey, grain, flicker, slight blur (an old movie)")
     p.add_argument("--seed", type=int, default=0, help="seed of the film look's grain and flicker")
-    p.add_argument("--samples", type=int, default=6, help="Cycles samples per pixel (default 6)")
+    p.add_argument("--samples", type=int, default=4, help="Cycles samples per pixel (default 4)")
     p.add_argument("--json", required=True, dest="json_out", help="write the figures here")
     p.add_argument("--plot", help="write a PNG plot: error over time + overlay strip")
     p.add_argument("--no-tracker", action="store_true", help="render and score the baseline only")
@@ -119,6 +119,8 @@ def prepare_motion(bvh_path, mapping_path, fps, frames):
     rest = sk.rest_joints()
     rm = SM.RestModel(rest)
     D, root = SM.transfer(sk, rm)
+    # elbows and knees become true hinges (no joint moves): the native model can hold the pose
+    D = SM.hinge_project(rm, D)
     quats = rm.local_from_deltas(D)
     J = rm.joint_positions(D, root)
     mocap_err = np.array([np.linalg.norm(J[j] - sk.positions[j], axis=1) for j in SM.SCORED_JOINTS])

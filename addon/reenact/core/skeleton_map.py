@@ -29,17 +29,18 @@ from . import quat as Q
 
 SIDES = ("left", "right")
 LIMB_JOINTS = ("shoulder", "elbow", "wrist", "hand_tip", "hip", "knee", "ankle", "toe")
-ROBOT_JOINTS = ("pelvis", "abdomen", "chest", "neck", "head_top") + tuple(
+ROBOT_JOINTS = ("pelvis", "abdomen", "chest", "neck", "head", "head_top") + tuple(
     f"{s}_{j}" for s in SIDES for j in LIMB_JOINTS)
-OPTIONAL = {"abdomen", "head_top", "left_hand_tip", "right_hand_tip", "left_toe", "right_toe"}
+OPTIONAL = {"abdomen", "head", "head_top", "left_hand_tip", "right_hand_tip", "left_toe", "right_toe"}
 # The joints the benchmark scores (issue 5: hips, knees, ankles, shoulders, elbows, wrists,
 # neck, head).
 SCORED_JOINTS = tuple(f"{s}_{j}" for s in SIDES for j in ("hip", "knee", "ankle", "shoulder",
-                                                               "elbow", "wrist")) + ("neck", "head_top")
+                                                               "elbow", "wrist")) + ("neck", "head")
 
 # Parent of each robot joint in the joint tree (for building rest positions).
 JOINT_PARENT = {
-    "pelvis": None, "abdomen": "pelvis", "chest": "abdomen", "neck": "chest", "head_top": "neck",
+    "pelvis": None, "abdomen": "pelvis", "chest": "abdomen", "neck": "chest", "head": "neck",
+    "head_top": "head",
 }
 for _s in SIDES:
     JOINT_PARENT.update({
@@ -47,23 +48,28 @@ for _s in SIDES:
         f"{_s}_hand_tip": f"{_s}_wrist", f"{_s}_hip": "pelvis", f"{_s}_knee": f"{_s}_hip",
         f"{_s}_ankle": f"{_s}_knee", f"{_s}_toe": f"{_s}_ankle"})
 
-# The standard human's segments: (name, parent segment, origin joint, tip joint, extra children
-# joints that fix its orientation). Provisional names until the native model's are final; the
-# origin joint is what identifies a segment.
+# The standard human's segments as the native model has them (native/src/body.cpp):
+# (name, parent segment, origin joint, tip joint, joints on its side that fix its orientation,
+# rest-frame Z hint: +Z is the hint made orthogonal to the bone).
+_FWD, _BACK, _DOWN = (0.0, -1.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0)
 SEGMENTS = [
-    ("pelvis", None, "pelvis", "abdomen", ("left_hip", "right_hip")),
-    ("abdomen", "pelvis", "abdomen", "chest", ()),
-    ("chest", "abdomen", "chest", "neck", ("left_shoulder", "right_shoulder")),
-    ("head", "chest", "neck", "head_top", ()),
+    ("pelvis", None, "pelvis", "abdomen", ("left_hip", "right_hip"), _FWD),
+    ("abdomen", "pelvis", "abdomen", "chest", (), _FWD),
+    ("chest", "abdomen", "chest", "neck", ("left_shoulder", "right_shoulder"), _FWD),
+    ("neck", "chest", "neck", "head", (), _FWD),
+    ("head", "neck", "head", "head_top", (), _FWD),
 ]
-for _s, _c in (("left", "l"), ("right", "r")):
+for _s, _c in (("left", "L"), ("right", "R")):
     SEGMENTS += [
-        (f"upper_arm_{_c}", "chest", f"{_s}_shoulder", f"{_s}_elbow", ()),
-        (f"forearm_{_c}", f"upper_arm_{_c}", f"{_s}_elbow", f"{_s}_wrist", ()),
-        (f"hand_{_c}", f"forearm_{_c}", f"{_s}_wrist", f"{_s}_hand_tip", ()),
-        (f"thigh_{_c}", "pelvis", f"{_s}_hip", f"{_s}_knee", ()),
-        (f"shin_{_c}", f"thigh_{_c}", f"{_s}_knee", f"{_s}_ankle", ()),
-        (f"foot_{_c}", f"shin_{_c}", f"{_s}_ankle", f"{_s}_toe", ()),
+        (f"upper_arm.{_c}", "chest", f"{_s}_shoulder", f"{_s}_elbow", (), _FWD),
+        (f"forearm.{_c}", f"upper_arm.{_c}", f"{_s}_elbow", f"{_s}_wrist", (), _FWD),
+        (f"hand.{_c}", f"forearm.{_c}", f"{_s}_wrist", f"{_s}_hand_tip", (), _FWD),
+    ]
+for _s, _c in (("left", "L"), ("right", "R")):
+    SEGMENTS += [
+        (f"thigh.{_c}", "pelvis", f"{_s}_hip", f"{_s}_knee", (), _BACK),
+        (f"shin.{_c}", f"thigh.{_c}", f"{_s}_knee", f"{_s}_ankle", (), _BACK),
+        (f"foot.{_c}", f"shin.{_c}", f"{_s}_ankle", f"{_s}_toe", (), _DOWN),
     ]
 
 # Rest joints of the filmed body (the MakeHuman base mesh of assimp-testmodels, 1.66 m, facing
@@ -71,7 +77,7 @@ for _s, _c in (("left", "l"), ("right", "r")):
 # skeleton's lengths, so the mesh fits it with little stretch.
 MESH_JOINTS = {
     "pelvis": (0.0, -0.02, 0.93), "abdomen": (0.0, -0.02, 1.05), "chest": (0.0, -0.01, 1.20),
-    "neck": (0.0, -0.03, 1.43), "head_top": (0.0, -0.06, 1.66),
+    "neck": (0.0, -0.03, 1.43), "head": (0.0, -0.04, 1.52), "head_top": (0.0, -0.06, 1.66),
     "left_shoulder": (0.17, -0.01, 1.36), "left_elbow": (0.30, -0.04, 1.08),
     "left_wrist": (0.43, -0.18, 1.00), "left_hand_tip": (0.515, -0.29, 0.90),
     "left_hip": (0.09, -0.02, 0.88), "left_knee": (0.15, -0.02, 0.47),
@@ -80,6 +86,30 @@ MESH_JOINTS = {
 for _k, _v in list(MESH_JOINTS.items()):
     if _k.startswith("left_"):
         MESH_JOINTS["right_" + _k[5:]] = (-_v[0], _v[1], _v[2])
+
+
+
+def _straightened(joints):
+    """The mesh's joints with each limb made straight (elbow/wrist/hand tip on the upper arm's
+    line, knee/ankle on the thigh's): the native model's elbows and knees are hinges about their
+    rest X axis, which only stays square to the limb when the limb is straight at rest."""
+    out = {k: np.asarray(v, float) for k, v in joints.items()}
+    for s in SIDES:
+        for chain in (("shoulder", "elbow", "wrist", "hand_tip"), ("hip", "knee", "ankle")):
+            names = [f"{s}_{c}" for c in chain]
+            d = out[names[1]] - out[names[0]]
+            d /= np.linalg.norm(d)
+            for a, b in zip(names[1:], names[2:]):
+                length = np.linalg.norm(np.asarray(joints[b]) - np.asarray(joints[a]))
+                out[b] = out[a] + d * length
+        # the foot keeps its direction from the (moved) ankle
+        toe, ankle = f"{s}_toe", f"{s}_ankle"
+        out[toe] = out[ankle] + (np.asarray(joints[toe]) - np.asarray(joints[ankle]))
+    return {k: tuple(v) for k, v in out.items()}
+
+
+# The rest pose the robot model and the filmed body share (directions; lengths come from the mocap).
+REST_TEMPLATE = _straightened(MESH_JOINTS)
 
 # Length of a synthesised end (file units) as a fraction of the thigh + shin length.
 END_LENGTH = {"head_top": 0.25, "hand_tip": 0.19, "toe": 0.17}
@@ -108,20 +138,21 @@ def _side_table(**kw):
 
 SCHEMES = {
     "cmu": _side_table(
-        pelvis=["Hips"], abdomen=["Chest"], chest=["Chest2"], neck=["Neck"],
+        pelvis=["Hips"], abdomen=["Chest"], chest=["Chest2"], neck=["Neck"], head=["Head"],
         head_top=["Head:end"],
         side_shoulder=["{Left}Shoulder"], side_elbow=["{Left}Elbow"], side_wrist=["{Left}Wrist"],
         side_hand_tip=["{L}Fingers:end", "{l}hand:end"],
         side_hip=["{Left}Hip"], side_knee=["{Left}Knee"], side_ankle=["{Left}Ankle"],
         side_toe=["{Left}Toe"]),
     "bandai": _side_table(
-        pelvis=["Hips"], abdomen=["Spine"], chest=["Chest"], neck=["Neck"], head_top=["Head:end"],
+        pelvis=["Hips"], abdomen=["Spine"], chest=["Chest"], neck=["Neck"], head=["Head"],
+        head_top=["Head:end"],
         side_shoulder=["UpperArm_{L}"], side_elbow=["LowerArm_{L}"], side_wrist=["Hand_{L}"],
         side_hand_tip=["Hand_{L}:end"],
         side_hip=["UpperLeg_{L}"], side_knee=["LowerLeg_{L}"], side_ankle=["Foot_{L}"],
         side_toe=["Toes_{L}"]),
     "mixamo": _side_table(
-        pelvis=["Hips"], abdomen=["Spine"], chest=["Spine2", "Spine1"], neck=["Neck"],
+        pelvis=["Hips"], abdomen=["Spine"], chest=["Spine2", "Spine1"], neck=["Neck"], head=["Head"],
         head_top=["HeadTop_End", "Head:end"],
         side_shoulder=["{Left}Arm"], side_elbow=["{Left}ForeArm"], side_wrist=["{Left}Hand"],
         side_hand_tip=["{Left}HandMiddle4", "{Left}HandMiddle1:end", "{Left}Hand:end"],
@@ -129,7 +160,7 @@ SCHEMES = {
         side_toe=["{Left}ToeBase", "{Left}Toe_End"]),
     "daz": _side_table(
         pelvis=["hip"], abdomen=["abdomenLower", "abdomen"], chest=["chestUpper", "chest"],
-        neck=["neckLower", "neck"], head_top=["head:end"],
+        neck=["neckLower", "neck"], head=["head"], head_top=["head:end"],
         side_shoulder=["{l}ShldrBend", "{l}Shldr"], side_elbow=["{l}ForearmBend", "{l}ForeArm"],
         side_wrist=["{l}Hand"], side_hand_tip=["{l}Mid3:end", "{l}Hand:end"],
         side_hip=["{l}ThighBend", "{l}Thigh"], side_knee=["{l}Shin"], side_ankle=["{l}Foot"],
@@ -285,10 +316,12 @@ class MappedSkeleton:
             if f"{s}_toe" not in out:
                 a = out[f"{s}_ankle"]
                 out[f"{s}_toe"] = a + np.array([0.0, -0.13, -0.06]) * self.leg_length() / 0.8
+        n, c = out["neck"], out["chest"]
+        d = (n - c) / np.linalg.norm(n - c, axis=1, keepdims=True)
+        if "head" not in out:
+            out["head"] = n + d * 0.1 * self.leg_length()
         if "head_top" not in out:
-            n, c = out["neck"], out["chest"]
-            d = (n - c) / np.linalg.norm(n - c, axis=1, keepdims=True)
-            out["head_top"] = n + d * 0.25 * self.leg_length()
+            out["head_top"] = out["head"] + d * 0.25 * self.leg_length()
         return out
 
     def bone_lengths(self):
@@ -302,12 +335,12 @@ class MappedSkeleton:
 
     def rest_joints(self, template=None):
         """Rest positions {robot joint: (3,)} for `human_from_joints`: the template's directions
-        (default: the filmed mesh's A-pose, facing -Y) with this skeleton's bone lengths; the
+        (default: the filmed mesh's A-pose with straight limbs, facing -Y) with this skeleton's bone lengths; the
         pelvis at the template's height scaled by the leg length. The joints on the pelvis
         (abdomen, hips) and on the chest (neck, shoulders) keep the skeleton's own layout (median
         over frames in the origin joint's frame), turned as a whole to fit the template, so
         those segments stay rigid."""
-        template = MESH_JOINTS if template is None else template
+        template = REST_TEMPLATE if template is None else template
         L = self.bone_lengths()
         t = {k: np.asarray(v, float) for k, v in template.items()}
         leg_t = np.mean([np.linalg.norm(t[f"{s}_knee"] - t[f"{s}_hip"]) +
@@ -367,10 +400,18 @@ def _kabsch(src, dst):
     return Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
 
 
-def segment_frame(origin, tip):
-    """A Blender-bone-like rest rotation (3x3): +Y from origin to tip, roll 0 (the smallest
-    rotation taking world +Y onto the bone)."""
-    return _rot_between([0.0, 1.0, 0.0], np.asarray(tip) - np.asarray(origin))
+def segment_frame(origin, tip, hint):
+    """Rest rotation (3x3, columns = segment axes in world) as the native model builds it: +Y
+    from origin to tip, +Z the hint made orthogonal to Y, X = Y x Z."""
+    y = np.asarray(tip, float) - np.asarray(origin, float)
+    y /= np.linalg.norm(y)
+    h = np.asarray(hint, float)
+    z = h - h.dot(y) * y
+    if np.linalg.norm(z) < 1e-3:
+        alt = np.array([0.0, 0.0, 1.0]) if abs(y[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        z = alt - alt.dot(y) * y
+    z /= np.linalg.norm(z)
+    return np.column_stack([np.cross(y, z), y, z])
 
 
 class RestModel:
@@ -386,8 +427,8 @@ class RestModel:
         self.tip = [s[3] for s in SEGMENTS]
         self.extra = [s[4] for s in SEGMENTS]
         if rest_rotations is None:
-            rest_rotations = [segment_frame(self.rest_joints[o], self.rest_joints[t])
-                              for o, t in zip(self.origin, self.tip)]
+            rest_rotations = [segment_frame(self.rest_joints[s[2]], self.rest_joints[s[3]], s[5])
+                              for s in SEGMENTS]
         self.rest_rot = [np.asarray(r, float) for r in rest_rotations]
 
     def joint_positions(self, deltas, root):
@@ -455,3 +496,67 @@ def transfer(skel, rest_model, reference_frame=0):
         Rt = Rb @ A
         D[:, k] = _rot_between(Rt @ d_rest, P[tip] - P[o]) @ Rt
     return D, P["pelvis"].copy()
+
+
+# Segments the native model moves about one axis only (their rest-frame X): elbows and knees.
+HINGES = ("forearm.L", "forearm.R", "shin.L", "shin.R")
+
+
+def _rot_y(phi):
+    c, s = np.cos(phi), np.sin(phi)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rot_x(theta):
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def hinge_project(rest_model, deltas, hinge_range=(-0.1, 2.7)):
+    """Make elbows and knees true hinges (rotation about their rest X only) without moving any
+    joint: the upper segment turns about its own bone (which leaves the elbow/knee in place) until
+    the hinge plane holds the wrist/ankle, then the hinge angle points the lower segment at it.
+    The hand/foot keeps its world rotation. Returns new deltas (n, S, 3, 3)."""
+    D = np.array(deltas, dtype=float)
+    names = rest_model.names
+    Rr = rest_model.rest_rot
+    for c_name in HINGES:
+        if c_name not in names:
+            continue
+        c = names.index(c_name)
+        k = rest_model.parent[c]
+        P_c = Rr[k].T @ Rr[c]                       # child rest frame in the parent's frame
+        m = P_c[:, 0]                               # hinge axis in the parent's frame
+        lower = np.linalg.norm(rest_model.rest_joints[rest_model.tip[c]] - rest_model.rest_joints[rest_model.origin[c]])
+        for f in range(D.shape[0]):
+            Wk = D[f, k] @ Rr[k]
+            Wc = D[f, c] @ Rr[c]
+            v = Wc[:, 1]                            # lower bone direction to keep
+            vk = Wk.T @ v
+            A = m[0] * vk[0] + m[2] * vk[2]
+            B = m[2] * vk[0] - m[0] * vk[2]
+            C = m[1] * vk[1]
+            r = np.hypot(A, B)
+            base = np.arctan2(B, A)
+            if r < 1e-12:
+                phis = [0.0]
+            elif abs(C) <= r:
+                delta = np.arccos(np.clip(-C / r, -1.0, 1.0))
+                phis = [base + delta, base - delta]
+            else:
+                phis = [base + (np.pi if C > 0 else 0.0)]
+            best = None
+            for phi in phis:
+                phi = (phi + np.pi) % (2 * np.pi) - np.pi
+                Wk2 = Wk @ _rot_y(phi)
+                dc = (Wk2 @ P_c).T @ v
+                theta = np.arctan2(dc[2], dc[1])
+                inside = hinge_range[0] <= theta <= hinge_range[1]
+                cost = (0 if inside else 10) + abs(phi)
+                if best is None or cost < best[0]:
+                    best = (cost, Wk2, theta)
+            _, Wk2, theta = best
+            D[f, k] = Wk2 @ Rr[k].T
+            D[f, c] = Wk2 @ P_c @ _rot_x(theta) @ Rr[c].T
+        del lower
+    return D
