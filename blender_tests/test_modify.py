@@ -1,0 +1,183 @@
+"""Motion modification operators in Blender on a real BVH walk: warp, potential field, foot
+contact; each writes a new action and leaves the original untouched."""
+import os
+import sys
+import unittest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _harness  # noqa: E402
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+WALK = _harness.shared_path("data", "mocap", "bandai_dataset-1_walk_normal_001.bvh")
+
+
+def _load_walk():
+    from reenact.core import bvh
+    from reenact.core.motion import from_bvh
+
+    m = from_bvh(bvh.load(WALK), unit="cm")
+    m.frame_start = 1
+    return m
+
+
+def _armature(name, motion, action_name):
+    """An armature whose bones have identity rest rotation (pointing +Y), so the BVH skeleton's
+    local rotations are its pose bones' rotation_quaternion directly; plus an action."""
+    from reenact import ops_modify
+    from reenact.core.motion import forward_kinematics
+
+    skel = motion.skeleton
+    ident = np.tile([1.0, 0, 0, 0], (1, len(skel), 1))
+    _, rest = forward_kinematics(skel, ident, np.zeros((1, 3)))
+    data = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, data)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode='EDIT')
+    bones = []
+    for k, n in enumerate(skel.names):
+        b = data.edit_bones.new(n)
+        b.head = rest[0, k]
+        b.tail = rest[0, k] + np.array([0.0, 0.05, 0.0])
+        b.roll = 0.0
+        if skel.parents[k] >= 0:
+            b.parent = bones[skel.parents[k]]
+        bones.append(b)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    for pb in obj.pose.bones:
+        pb.rotation_mode = 'QUATERNION'
+    src = bpy.data.actions.new(action_name + ".tmp")
+    act = ops_modify.write_action(obj, src, motion, "x")
+    act.name = action_name
+    bpy.data.actions.remove(src)
+    act.pop("reenact_modified_from", None)
+    return obj, act
+
+
+def _world_heads(obj, bone, frames):
+    scene = bpy.context.scene
+    out = []
+    for f in frames:
+        scene.frame_set(int(f))
+        out.append(np.array(obj.matrix_world @ obj.pose.bones[bone].head))
+    return np.array(out)
+
+
+def _curves(action):
+    return {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points] for fc in action.fcurves}
+
+
+@unittest.skipIf(WALK is None, "../shared/data/mocap/bandai_dataset-1_walk_normal_001.bvh absent")
+class Modify(unittest.TestCase):
+    def setUp(self):
+        # a clean scene (read_factory_settings would also switch the add-on off)
+        for o in list(bpy.data.objects):
+            bpy.data.objects.remove(o)
+        for coll in (bpy.data.armatures, bpy.data.actions):
+            for x in list(coll):
+                coll.remove(x)
+        bpy.context.scene.render.fps = 30
+        self.motion = _load_walk()
+
+    def _select(self, obj):
+        for o in bpy.context.scene.objects:
+            o.select_set(False)
+        obj.select_set(True)
+        bpy.context.view_layer.objects.active = obj
+
+    def test_action_round_trip(self):
+        from reenact import ops_modify
+
+        obj, act = _armature("walker", self.motion, "walk")
+        back = ops_modify.motion_from_action(obj, act)
+        _, p0 = self.motion.fk()
+        _, p1 = back.fk()
+        self.assertLess(np.abs(p0 - p1).max(), 1e-5)
+        # Blender's own evaluation agrees with the numpy FK
+        foot = self.motion.skeleton.index("Foot_L")
+        heads = _world_heads(obj, "Foot_L", [1, 50, 120])
+        self.assertLess(np.abs(heads - p0[[0, 49, 119], foot]).max(), 1e-4)
+
+    def test_fix_foot_contact_new_action_planted_feet(self):
+        from reenact.core.foot_contact import detect_contacts, inject_sliding
+
+        slid = inject_sliding(self.motion, speed_gain=1.10, wobble=0.02)
+        obj, act = _armature("walker", slid, "walk_slid")
+        before = _curves(act)
+        self._select(obj)
+        self.assertEqual(bpy.ops.reenact.fix_foot_contact(), {'FINISHED'})
+        new = obj.animation_data.action
+        self.assertEqual(new.name, "walk_slid.feet")
+        self.assertEqual(_curves(bpy.data.actions["walk_slid"]), before)  # original untouched
+        self.assertTrue(bpy.data.actions["walk_slid"].use_fake_user)
+        phases = [p for p in detect_contacts(slid) if p.joint == "ankle"]
+        bone = {0: "Foot_L", 1: "Foot_R"}
+        worst_before = worst_after = 0.0
+        for ph in phases[:6]:
+            frames = np.arange(ph.start, ph.end + 1) + 1
+            obj.animation_data.action = new
+            p = _world_heads(obj, bone[ph.leg], frames)
+            obj.animation_data.action = act
+            q = _world_heads(obj, bone[ph.leg], frames)
+            worst_after = max(worst_after, np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1).sum())
+            worst_before = max(worst_before, np.linalg.norm(np.diff(q[:, :2], axis=0), axis=1).sum())
+        self.assertGreater(worst_before, 0.03)
+        self.assertLess(worst_after, 0.01)
+
+    def test_warp_motion_meets_the_keyframe(self):
+        obj, act = _armature("walker", self.motion, "walk")
+        self._select(obj)
+        scene = bpy.context.scene
+        scene.frame_set(60)
+        pb = obj.pose.bones["UpperArm_R"]
+        from mathutils import Quaternion
+        pb.rotation_quaternion = Quaternion((1, 0, 0), 0.9) @ pb.rotation_quaternion
+        goal = np.array(pb.rotation_quaternion)
+        self.assertEqual(bpy.ops.reenact.add_warp_key(), {'FINISHED'})
+        self.assertIn("walk.edits", bpy.data.actions)
+        self.assertEqual(bpy.ops.reenact.warp_motion(anchors="1, 190"), {'FINISHED'})
+        new = obj.animation_data.action
+        self.assertEqual(new.name, "walk.warp")
+        scene.frame_set(60)
+        got = np.array(obj.pose.bones["UpperArm_R"].rotation_quaternion)
+        self.assertGreater(abs(np.dot(got, goal)), 1 - 1e-6)
+        scene.frame_set(1)
+        orig = bpy.data.actions["walk"].fcurves.find('pose.bones["UpperArm_R"].rotation_quaternion', index=1)
+        self.assertAlmostEqual(obj.pose.bones["UpperArm_R"].rotation_quaternion[1], orig.evaluate(1), places=5)
+
+    def test_potential_field_avoids_the_other_walker(self):
+        from reenact.core import quat
+        from reenact.core.warp import align_to
+        from reenact.core.motion import heading
+
+        m = self.motion
+        a, _ = _armature("A", m, "walkA")
+        mid = 0.5 * (m.root_translation[0] + m.root_translation[-1])
+        # B: the same walk turned round, starting where A ends: head-on
+        b_motion = align_to(m, 0, m.root_translation[-1] + [0.05, 0, 0], heading(m)[0] + np.pi)
+        b, _ = _armature("B", b_motion, "walkB")
+        frames = np.arange(1, m.n_frames + 1)
+        pa, pb = _world_heads(a, "Hips", frames), _world_heads(b, "Hips", frames)
+        self.assertLess(np.linalg.norm(pa[:, :2] - pb[:, :2], axis=1).min(), 0.3)
+        self._select(a)
+        self.assertEqual(bpy.ops.reenact.potential_field(mode='AVOID', radius=0.3), {'FINISHED'})
+        self.assertEqual(a.animation_data.action.name, "walkA.avoid")
+        pa = _world_heads(a, "Hips", frames)
+        self.assertGreater(np.linalg.norm(pa[:, :2] - pb[:, :2], axis=1).min(), 0.6)
+        del mid, quat
+
+    def test_errors_are_reported_not_raised(self):
+        data = bpy.data.armatures.new("empty")
+        obj = bpy.data.objects.new("empty", data)
+        bpy.context.scene.collection.objects.link(obj)
+        self._select(obj)
+        for op in (bpy.ops.reenact.fix_foot_contact, bpy.ops.reenact.warp_motion, bpy.ops.reenact.potential_field):
+            with self.assertRaises(RuntimeError) as ctx:
+                op()
+            self.assertIn("no active action", str(ctx.exception))
+
+
+if __name__ == "__main__":
+    _harness.run()
