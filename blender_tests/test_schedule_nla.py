@@ -135,6 +135,33 @@ class TwoCharacters(unittest.TestCase):
         self.assertEqual(len([a for a in bpy.data.actions if a.name.startswith("hero.")]), before)
 
 
+class CyclicAndInPlace(unittest.TestCase):
+    def setUp(self):
+        C.reset_file()
+        self.actions = C.make_actions()
+        self.hero = C.make_character("hero")
+
+    def _build(self, text):
+        schedule_nla.build(self.hero, sch.parse_text(text, "t.schedule"), self.actions)
+        return [t.strips[0] for t in self.hero.animation_data.nla_tracks]
+
+    def test_cyclic_fills_the_gap_unless_hold(self):
+        self.actions["walk"]["reenact_cyclic"] = True
+        strips = self._build("0 walk\n60 stand\n")
+        self.assertEqual(strips[0].action["reenact_repeat"], 3)  # ceil(60 / 24)
+        self.assertAlmostEqual(C.root_world(self.hero, 59).y, -59 / 24, delta=0.02)
+        strips = self._build("0 walk hold\n60 stand\n")
+        self.assertEqual(strips[0].action["reenact_repeat"], 1)
+        self.assertAlmostEqual(C.root_world(self.hero, 59).y, -1.0, delta=0.02)
+
+    def test_inplace_drops_travel_keeps_turn(self):
+        self._build("0 walk inplace\n24 turn\n44 walk\n")
+        self.assertAlmostEqual(C.root_world(self.hero, 20).y, 0.0, delta=0.01)  # no travel
+        end = C.root_world(self.hero, 68)
+        self.assertAlmostEqual(end.x, 1.0, delta=0.02)  # turned left, then walked along +X
+        self.assertAlmostEqual(end.y, 0.0, delta=0.02)
+
+
 class BadSchedules(unittest.TestCase):
     def setUp(self):
         C.reset_file()

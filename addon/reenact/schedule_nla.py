@@ -12,8 +12,9 @@ Design (why baked, and why one track per line):
   extrapolation Hold Forward: a later line covers the earlier ones, `blend=N` is the strip's
   blend-in (the previous line keeps playing, or holding its last pose, underneath during the
   cross-fade), and a gap holds the last pose. Speed is the strip's scale (1 / speed).
-- In-place actions (`inplace` in the schedule or `action["reenact_inplace"]`) play at the
-  carried place and leave it unchanged for the next line.
+- In-place actions (`inplace` in the schedule or `action["reenact_inplace"]`) play with their
+  root's horizontal travel removed (height and turning kept), so the next line starts where
+  this one started.
 - Everything is checked before anything is touched; a failure part-way removes what was built,
   and the previous schedule's tracks are removed only after the new ones are complete.
 """
@@ -245,13 +246,14 @@ def build(obj, schedule, actions):
             samples[root.name].setdefault("rotation_quaternion", [[1.0] * n] + [[0.0] * n for _ in range(3)])
             if k > 0:
                 prev = lines[k - 1]
-                if prev.inplace:
-                    state = prev.start_state
-                else:
-                    t = (ln.start - prev.line.start) * prev.line.speed
-                    state = _state(_interp_matrix(prev.root_world, t), rest_rot_inv)
-            pl.start_state = state
+                t = (ln.start - prev.line.start) * prev.line.speed
+                state = _state(_interp_matrix(prev.root_world, t), rest_rot_inv)
             root_src = [rest_root @ _basis(samples[root.name], i) for i in range(n)]
+            if pl.inplace:
+                # In place: the root keeps its height and turns, but does not travel.
+                x0, y0 = root_src[0].translation.x, root_src[0].translation.y
+                for m in root_src:
+                    m.translation.x, m.translation.y = x0, y0
             frames, per_bone = [], {b: {c: [[] for _ in comps] for c, comps in ch.items()}
                                     for b, ch in samples.items()}
             cycle_state = state
@@ -279,8 +281,7 @@ def build(obj, schedule, actions):
                                 else:
                                     v = values[i]
                                 per_bone[bone][channel][j].append(v)
-                if not pl.inplace:
-                    cycle_state = _state(carry @ root_src[-1], rest_rot_inv)
+                cycle_state = _state(carry @ root_src[-1], rest_rot_inv)
             name = f"{obj.name}.{k:02d}.{ln.action}"
             act = _write_action(name, frames, per_bone)
             created_actions.append(act)

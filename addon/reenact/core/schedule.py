@@ -15,7 +15,7 @@ quotes when it holds spaces), SPEED the playback speed (1.2 = 20 % faster; > 0).
   mirror     swap left and right (the action played as its mirror image)
   hold       hold the action's last pose until the next line (a cyclic action otherwise keeps
              cycling to fill the gap; a non-cyclic one holds anyway)
-  inplace    the action is in place: its root travel is not carried over to the next line
+  inplace    play the action in place: its root's horizontal travel is dropped (turns are kept)
 
 No bpy here: the parser is pure Python, so it is tested with pytest and fuzzed. Every error names
 `file:line:column: what was expected`.
