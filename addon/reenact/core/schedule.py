@@ -132,7 +132,7 @@ def parse_text(text, path="<schedule>"):
             if speed <= 0:
                 raise ScheduleError(path, lineno, scol,
                                     f"expected a speed > 0, found {stok} (a line cannot play "
-                                    f"backwards or stand still; use 'hold' to freeze)")
+                                    f"backwards or stand still)")
             if speed > 100:
                 raise ScheduleError(path, lineno, scol, f"expected a speed <= 100, found {stok}")
             entry.speed = speed
