@@ -158,6 +158,85 @@ def _selected(context):
     return ""
 
 
+class REENACT_OT_export_bvh(bpy.types.Operator):
+    """Export the active armature's action as BVH (for MotionBuilder, game engines, other rigs)"""
+    bl_idname = "reenact.export_bvh"
+    bl_label = "Export Action as BVH"
+    bl_options = {'REGISTER'}
+
+    filepath: StringProperty(name="BVH File", subtype='FILE_PATH')
+    action: StringProperty(name="Action", description="Action to export (default: the active one)")
+    filter_glob: StringProperty(default="*.bvh", options={'HIDDEN'})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {'RUNNING_MODAL'}
+
+    def execute(self, context):
+        from . import action_bvh
+        from .core.bvh import BvhError
+
+        obj = context.active_object
+        act = bpy.data.actions.get(self.action) if self.action else (
+            obj.animation_data.action if obj is not None and obj.animation_data else None)
+        if obj is None or obj.type != 'ARMATURE' or act is None:
+            self.report({'ERROR'}, "Export BVH: select an armature with an action (or name one)")
+            return {'CANCELLED'}
+        if not self.filepath:
+            self.report({'ERROR'}, "Export BVH: no file given")
+            return {'CANCELLED'}
+        try:
+            n = action_bvh.export_bvh(obj, act, bpy.path.abspath(self.filepath))
+        except (BvhError, action_bvh.BvhExchangeError, OSError) as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        self.report({'INFO'}, f"Exported '{act.name}' ({n} frames) to {self.filepath}")
+        return {'FINISHED'}
+
+
+class REENACT_OT_import_bvh(bpy.types.Operator):
+    """Import a BVH file as an action on the active armature (retargeted onto a robot model when
+    the skeleton differs); optionally store it in the action library"""
+    bl_idname = "reenact.import_bvh"
+    bl_label = "Import BVH as Action"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    filepath: StringProperty(name="BVH File", subtype='FILE_PATH')
+    mapping: StringProperty(name="Joint Mapping", subtype='FILE_PATH',
+                            description="Optional mapping file 'robot_joint = BvhJoint' lines")
+    name: StringProperty(name="Action Name", description="Default: the file's name")
+    to_library: BoolProperty(name="Save to Library", default=False)
+    filter_glob: StringProperty(default="*.bvh", options={'HIDDEN'})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {'RUNNING_MODAL'}
+
+    def execute(self, context):
+        from . import action_bvh, library
+        from .core.bvh import BvhError
+
+        obj = context.active_object
+        if obj is None or obj.type != 'ARMATURE':
+            self.report({'ERROR'}, "Import BVH: select an armature (a character) first")
+            return {'CANCELLED'}
+        try:
+            act = action_bvh.import_bvh(obj, bpy.path.abspath(self.filepath), self.name or None,
+                                        bpy.path.abspath(self.mapping) if self.mapping else None)
+            obj.animation_data_create()
+            obj.animation_data.action = act
+            stored = ""
+            if self.to_library:
+                meta = act["reenact"].to_dict()
+                stored = library.save_action(act, None, meta, tags=("bvh",))
+        except (BvhError, ValueError, LibraryError, OSError) as exc:
+            self.report({'ERROR'}, str(exc).splitlines()[0])
+            return {'CANCELLED'}
+        self.report({'INFO'}, f"Imported '{act.name}' ({act['reenact']['frames']} frames)"
+                              + (f", stored as '{stored}'" if stored else ""))
+        return {'FINISHED'}
+
+
 class REENACT_UL_library(bpy.types.UIList):
     """Library actions; the filter matches names and tags."""
 
@@ -195,13 +274,16 @@ class REENACT_PT_library(bpy.types.Panel):
         op.link, op.assign = True, True
         row.operator("reenact.library_rename", text="Rename", icon='SORTALPHA')
         layout.operator("reenact.library_save", icon='EXPORT')
+        row = layout.row(align=True)
+        row.operator("reenact.import_bvh", text="Import BVH", icon='IMPORT')
+        row.operator("reenact.export_bvh", text="Export BVH", icon='EXPORT')
         if 0 <= state.index < len(state.items) and state.items[state.index].source:
             layout.label(text=f"Source: {state.items[state.index].source}", icon='FILE_MOVIE')
 
 
 classes = (REENACT_PG_library_item, REENACT_PG_library, REENACT_OT_library_refresh,
            REENACT_OT_library_load, REENACT_OT_library_save, REENACT_OT_library_rename,
-           REENACT_UL_library, REENACT_PT_library)
+           REENACT_OT_export_bvh, REENACT_OT_import_bvh, REENACT_UL_library, REENACT_PT_library)
 
 
 def register_extra():
