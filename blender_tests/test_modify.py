@@ -126,6 +126,27 @@ class Modify(unittest.TestCase):
         self.assertGreater(worst_before, 0.03)
         self.assertLess(worst_after, 0.01)
 
+    def test_contacts_from_scene_constraints(self):
+        from reenact.core.foot_contact import detect_contacts, inject_sliding
+
+        slid = inject_sliding(self.motion, speed_gain=1.10, wobble=0.02)
+        obj, act = _armature("walker", slid, "walk_slid")
+        ph = [p for p in detect_contacts(slid) if p.leg == 0 and p.joint == "ankle"][2]
+        c = obj.reenact.constraints.add()
+        c.kind, c.segment, c.frame_start, c.frame_end = 'FLOOR_CONTACT', "Foot_L", ph.start + 1, ph.end + 1
+        self._select(obj)
+        self.assertEqual(bpy.ops.reenact.fix_foot_contact(use_scene_constraints=True), {'FINISHED'})
+        frames = np.arange(ph.start, ph.end + 1) + 1
+        p = _world_heads(obj, "Foot_L", frames)
+        self.assertLess(np.linalg.norm(p[:, :2] - p[0, :2], axis=1).max(), 1e-4)
+        # the right foot had no constraint: untouched far from the left one's phase
+        obj.animation_data.action = act
+        far = [f for f in range(1, slid.n_frames + 1) if abs(f - frames[0]) > 40 and abs(f - frames[-1]) > 40]
+        q = _world_heads(obj, "Foot_R", far[:20])
+        obj.animation_data.action = bpy.data.actions["walk_slid.feet"]
+        r = _world_heads(obj, "Foot_R", far[:20])
+        self.assertLess(np.abs(q - r).max(), 1e-4)
+
     def test_warp_motion_meets_the_keyframe(self):
         obj, act = _armature("walker", self.motion, "walk")
         self._select(obj)

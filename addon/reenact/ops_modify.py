@@ -373,6 +373,34 @@ class REENACT_OT_potential_field(_Modify, bpy.types.Operator):
 
 # -- foot contact --------------------------------------------------------------------------------
 
+def _constraint_phases(arm, motion):
+    """Contact phases from the actor's enabled Floor Contact scene constraints (ops_track /
+    props: segment -> bone through the bone map, scene frame range); (phases, None)."""
+    from .core.foot_contact import ContactPhase
+    from .core.motion import find_legs
+
+    actor = getattr(arm, "reenact", None)
+    if actor is None or not len(getattr(actor, "constraints", ())):
+        return [], None
+    bone_of = {m.name: m.bone for m in actor.bone_map if m.bone}
+    legs = find_legs(motion.skeleton)
+    foot_leg = {motion.skeleton.names[l.foot]: i for i, l in enumerate(legs)}
+    phases = []
+    last = motion.frame_start + motion.n_frames - 1
+    for c in actor.constraints:
+        if not c.enabled or c.kind != 'FLOOR_CONTACT':
+            continue
+        bone = bone_of.get(c.segment, c.segment)
+        if bone not in foot_leg:
+            continue
+        a, b = max(c.frame_start, motion.frame_start), min(c.frame_end, last)
+        if a > b:
+            continue
+        phases.append(ContactPhase(foot_leg[bone], "ankle", a - motion.frame_start, b - motion.frame_start))
+    # the tracked floor stays where the tracking put it; Move to Floor sets another one
+    return phases, None
+
+
 class REENACT_OT_fix_foot_contact(_Modify, bpy.types.Operator):
     """Hold planted feet on the floor (Kovar et al. 2002): contacts from foot height and speed, analytic two-bone leg IK, corrections blended, hips lowered where a leg would over-stretch"""
     bl_idname = "reenact.fix_foot_contact"
@@ -388,6 +416,10 @@ class REENACT_OT_fix_foot_contact(_Modify, bpy.types.Operator):
     blend: IntProperty(name="Blend Frames", default=0, min=0, description="0: a quarter of a second")
     max_stretch: FloatProperty(name="Max Stretch", default=0.98, min=0.8, max=1.0,
                                description="Longest hip-ankle distance as a fraction of the leg")
+    use_scene_constraints: BoolProperty(
+        name="Use Scene Constraints", default=True,
+        description="Take the contacts from the actor's Floor Contact scene constraints (those used "
+                    "when tracking) where it has any; else detect them from foot height and speed")
 
     def modify(self, context):
         from .core.foot_contact import detect_contacts, fix_foot_contact, measures
@@ -396,10 +428,13 @@ class REENACT_OT_fix_foot_contact(_Modify, bpy.types.Operator):
         if action.get("reenact_modified_from") and action.name.endswith(".feet"):
             action = bpy.data.actions.get(action["reenact_modified_from"], action)
         motion = motion_from_action(arm, action)
-        phases = detect_contacts(motion, height_tol=self.height_tol, speed_tol=self.speed_tol)
+        phases, floor = (_constraint_phases(arm, motion) if self.use_scene_constraints else ([], None))
+        source = "scene constraints"
+        if not phases:
+            phases = detect_contacts(motion, height_tol=self.height_tol, speed_tol=self.speed_tol)
+            source = "detected"
         if not phases:
             raise ModifyError(f"no foot contacts found in '{action.name}' (raise the tolerances)")
-        floor = None
         if self.use_floor:
             floor = self.floor_height - arm.matrix_world.translation[2]  # armature space
         out, _ = fix_foot_contact(motion, phases, floor_height=floor, blend=self.blend or None,
@@ -407,7 +442,7 @@ class REENACT_OT_fix_foot_contact(_Modify, bpy.types.Operator):
         before, after = measures(motion, phases), measures(out, phases)
         new = write_action(arm, action, out, "feet")
         new["reenact_foot_slide_cm"] = [before["slide_max"] * 100, after["slide_max"] * 100]
-        return (f"'{new.name}': {len(phases)} contacts; foot slide max {before['slide_max'] * 100:.1f} cm -> "
+        return (f"'{new.name}': {len(phases)} contacts ({source}); foot slide max {before['slide_max'] * 100:.1f} cm -> "
                 f"{after['slide_max'] * 100:.2f} cm, mean {before['slide_mean'] * 100:.1f} -> "
                 f"{after['slide_mean'] * 100:.2f} cm; hips lowered up to "
                 f"{out.meta['foot_contact']['max_hip_drop'] * 100:.1f} cm")

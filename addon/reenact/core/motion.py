@@ -308,3 +308,16 @@ def rotation_detail(q, sigma):
 def translation_detail(x, sigma):
     """x minus its Gaussian low-pass (frames on axis 0)."""
     return np.asarray(x, dtype=float) - gaussian_lowpass(x, sigma, axis=0)
+
+
+def skeleton_from_model(model):
+    """The Skeleton of a native robot Model (reenact._native): same segments, parents and
+    parent_from_segment rest transforms, so forward_kinematics matches the native one."""
+    names = list(model.segment_names)
+    parents = list(model.parents)
+    offsets, rests = [], []
+    for k, p in enumerate(parents):
+        t = np.asarray(model.parent_from_segment_rest(k) if p >= 0 else model.world_from_segment_rest(k), float)
+        offsets.append(t[:3, 3] if p >= 0 else np.zeros(3))
+        rests.append(quat.from_matrix(t[:3, :3]))
+    return Skeleton(names, parents, np.array(offsets), np.array(rests))
