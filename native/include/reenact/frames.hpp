@@ -50,7 +50,7 @@ FramePyramid build_pyramid(const cv::Mat& grey, int levels, double blur_sigma = 
 struct ClipOptions {
   cv::Rect crop;             // empty: whole frame (applied before scaling)
   double scale = 1.0;        // output pixels per source pixel after cropping
-  int levels = 3;            // pyramid levels
+  int levels = 4;            // pyramid levels
   std::size_t cache_frames = 48;  // decoded pyramids kept (LRU); bounds memory on long clips
   double blur_sigma = 0.8;   // pre-smoothing of level 0 (image noise, film grain)
 };

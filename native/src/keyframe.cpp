@@ -1,0 +1,388 @@
+#include "reenact/keyframe.hpp"
+
+#include <Eigen/Cholesky>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace reenact {
+
+bool solve_block_banded(const std::vector<std::vector<MatX>>& blocks, const std::vector<VecX>& g,
+                        std::vector<VecX>& x) {
+  const int w = int(blocks.size()) - 1;
+  const int N = int(g.size());
+  // Lb[k][t] = L(t + k, t), the block Cholesky factor of the same band.
+  std::vector<std::vector<MatX>> Lb(w + 1, std::vector<MatX>(N));
+  std::vector<Eigen::LLT<MatX>> llt(N);
+  for (int t = 0; t < N; ++t) {
+    MatX S = blocks[0][t];
+    for (int k = 1; k <= w && t - k >= 0; ++k) S.noalias() -= Lb[k][t - k] * Lb[k][t - k].transpose();
+    llt[t].compute(S);
+    if (llt[t].info() != Eigen::Success) return false;
+    Lb[0][t] = llt[t].matrixL();
+    for (int k = 1; k <= w && t + k < N; ++k) {
+      MatX C = blocks[k][t].transpose();
+      for (int j = 1; j <= w && t - j >= 0 && k + j <= w; ++j)
+        C.noalias() -= Lb[k + j][t - j] * Lb[j][t - j].transpose();
+      // L(t+k, t) = C L_tt^{-T}
+      Lb[k][t] = llt[t].matrixL().solve(C.transpose()).transpose();
+    }
+  }
+  std::vector<VecX> y(N);
+  for (int t = 0; t < N; ++t) {
+    VecX r = g[t];
+    for (int k = 1; k <= w && t - k >= 0; ++k) r.noalias() -= Lb[k][t - k] * y[t - k];
+    y[t] = llt[t].matrixL().solve(r);
+  }
+  x.assign(N, VecX());
+  for (int t = N - 1; t >= 0; --t) {
+    VecX r = y[t];
+    for (int k = 1; k <= w && t + k < N; ++k) r.noalias() -= Lb[k][t].transpose() * x[t + k];
+    x[t] = llt[t].matrixU().solve(r);
+  }
+  return true;
+}
+
+namespace {
+
+Pose blend(const Model& model, const Pose& a, const Pose& b, double w) {
+  return integrate(model, a, w * difference(model, a, b));
+}
+
+// Photometric pair term between frames t (points sampled visible at Q_t) and t + 1:
+//   r_i = I_{t+1}(pi_{t+1}(p_i(Q_{t+1}))) - I_t(pi_t(p_i(Q_t)))
+// with rows for both poses. Accumulates into the band (blocks at local indices i, i + 1).
+struct PairTerm {
+  Eigen::VectorXi seg;
+  Points3 p0, p1;
+  VecX I0, I1, gx0, gy0, gx1, gy1, r, w, valid;
+  MatX A0, A1;
+  double k_tukey = -1;
+
+  double evaluate(const Model& model, const TrackSettings& s, PointSampler& sampler, const Data& d0,
+                  const Data& d1, const ImageLevel& L0, const ImageLevel& L1, const Camera& c0, const Camera& c1,
+                  const Camera& c0_full, bool with_rows, int& inliers, double& rms) {
+    const std::vector<VisiblePoint>& vis = sampler.sample(model, d0, c0_full);
+    const int cap = int(vis.size());
+    seg.resize(cap);
+    p0.resize(cap, 3);
+    p1.resize(cap, 3);
+    for (VecX* v : {&I0, &I1, &gx0, &gy0, &gx1, &gy1, &r, &w, &valid}) v->resize(cap);
+    const double gmin = s.min_gradient / L0.scale;
+    int n = 0;
+    for (const VisiblePoint& sp : vis) {
+      const Vec3 a = d0.world_from_segment[sp.segment] * sp.p_segment;
+      const Vec3 ac = c0.cam_from_world * a;
+      float v0[3];
+      if (!L0.sample(c0.f * ac.x() / ac.z() + c0.cx, c0.f * ac.y() / ac.z() + c0.cy, v0)) continue;
+      if (double(v0[1]) * v0[1] + double(v0[2]) * v0[2] < gmin * gmin) continue;
+      const Vec3 b = d1.world_from_segment[sp.segment] * sp.p_segment;
+      const Vec3 bc = c1.cam_from_world * b;
+      float v1[3];
+      if (bc.z() <= 1e-3 || !L1.sample(c1.f * bc.x() / bc.z() + c1.cx, c1.f * bc.y() / bc.z() + c1.cy, v1)) continue;
+      seg[n] = sp.segment;
+      p0.row(n) = a.transpose();
+      p1.row(n) = b.transpose();
+      I0[n] = v0[0], gx0[n] = v0[1], gy0[n] = v0[2];
+      I1[n] = v1[0], gx1[n] = v1[1], gy1[n] = v1[2];
+      r[n] = v1[0] - v0[0];
+      w[n] = 1.0;
+      ++n;
+    }
+    inliers = 0;
+    rms = 1.0;
+    if (n < 8) {
+      r.conservativeResize(0);
+      return 0.0;
+    }
+    r.conservativeResize(n);
+    w.conservativeResize(n);
+    if (k_tukey < 0) k_tukey = s.robust_scale * std::max(robust_weights(r, n, s.robust_scale, w), s.robust_floor);
+    double cost = 0, sw = 0, swr = 0;
+    const double k2 = k_tukey * k_tukey / 6.0;
+    for (int i = 0; i < n; ++i) {
+      const double u = r[i] / k_tukey;
+      const bool in = std::abs(u) < 1;
+      w[i] = in ? (1 - u * u) * (1 - u * u) : 0.0;
+      cost += in ? k2 * (1 - std::pow(1 - u * u, 3)) : k2;
+      sw += w[i];
+      swr += w[i] * r[i] * r[i];
+      inliers += w[i] > 0.1;
+    }
+    // Points lost from view cost as outliers, so shrinking the visible set is not a way out.
+    cost += k2 * (cap - n);
+    rms = sw > 0 ? std::sqrt(swr / sw) : 1.0;
+    if (with_rows) {
+      A0.resize(n, model.nv);
+      A1.resize(n, model.nv);
+      // Both sides use the mean gradient of the pair (ESM-like), each taken to its own frame.
+      VecX ex = 0.5 * (gx0.head(n) + gx1.head(n)), ey = 0.5 * (gy0.head(n) + gy1.head(n));
+      gradient_rows(c0, model, d0, seg.head(n), p0.topRows(n), ex, ey, A0);
+      gradient_rows(c1, model, d1, seg.head(n), p1.topRows(n), ex, ey, A1);
+    }
+    return cost;
+  }
+};
+
+// Adds w * c_i c_j * M to band block (i, j) (i <= j) of a symmetric system.
+void add_band(std::vector<std::vector<MatX>>& B, int i, int j, const MatX& M) {
+  if (i <= j) B[j - i][i] += M;
+  else B[i - j][j] += M.transpose();
+}
+
+}  // namespace
+
+Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+                            const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
+  const Model& model = *in.model;
+  Clip& clip = *in.clip;
+  const int nv = model.nv;
+  Stretch fwd = track_sequence(in, s, tracker, a, b, Ka, before_a, poll);
+  if (fwd.cancelled || fwd.failed_frame >= 0) return fwd;
+  double last_r = fwd.residual.back();
+  // Backward tracking polls too (cancel stays responsive); it reports the frame reached so far.
+  ProgressFn poll_back = [&](int, double) { return poll ? poll(b, last_r) : true; };
+  Stretch bwd = track_sequence(in, s, tracker, b, a, Kb, nullptr, poll_back);
+  if (bwd.cancelled) {
+    fwd.cancelled = true;
+    return fwd;
+  }
+  const int M = b - a + 1;
+  std::vector<Pose> Q(M);
+  for (int i = 0; i < M; ++i) {
+    const int t = a + i;
+    const Pose& F = fwd.poses[i];
+    const int j = t - bwd.first;  // backward stretch may stop early when it diverged
+    if (j >= 0 && j < int(bwd.poses.size()))
+      Q[i] = blend(model, F, bwd.poses[j], double(i) / (M - 1));
+    else
+      Q[i] = F;
+  }
+  Q[0] = Ka;
+  Q[M - 1] = Kb;
+
+  const bool hard = s.keyframe_weight <= 0;
+  std::vector<Data> data(M, Data(model));
+  std::vector<PairTerm> pairs(M - 1);
+  std::vector<std::vector<MatX>> B(3, std::vector<MatX>(M));
+  std::vector<VecX> g(M), x;
+  std::vector<double> resid(M, 0.0), conf(M, 1.0);
+  std::vector<int> pts(M, 0);
+  double lambda = s.damping, best_cost = std::numeric_limits<double>::infinity();
+  std::vector<Pose> best_Q = Q;
+  int level_prev = -1;
+  const int levels = std::max(1, std::min<int>(s.pyramid_levels, int(clip.frame(a)->levels.size())));
+  const int iters = std::max(0, s.full_iterations);
+  MatX J3(3, nv);
+  for (int it = 0; it <= iters; ++it) {
+    // First iteration one level coarser (wider basin), then the chosen finest level.
+    const int L = std::min(levels - 1, s.full_level + (it == 0 && iters > 1 ? 1 : 0));
+    if (L != level_prev) {
+      for (PairTerm& p : pairs) p.k_tukey = -1;
+      best_cost = std::numeric_limits<double>::infinity();
+      level_prev = L;
+    }
+    for (int i = 0; i < M; ++i) forward_kinematics(model, data[i], Q[i]);
+    for (int k = 0; k < 3; ++k)
+      for (int i = 0; i < M; ++i) B[k][i] = MatX::Zero(nv, nv);
+    for (int i = 0; i < M; ++i) g[i] = VecX::Zero(nv);
+    double cost = 0, mean_diag = 0;
+    const bool with_rows = it < iters;
+    for (int i = 0; i + 1 < M; ++i) {
+      const int t = a + i;
+      auto f0 = clip.frame(t), f1 = clip.frame(t + 1);
+      const ImageLevel& L0 = f0->levels[L];
+      const ImageLevel& L1 = f1->levels[L];
+      const Camera c0 = level_camera(in.camera(t), L0.scale), c1 = level_camera(in.camera(t + 1), L1.scale);
+      int inl;
+      double rms;
+      PairTerm& P = pairs[i];
+      cost += P.evaluate(model, s, tracker.sampler(), data[i], data[i + 1], L0, L1, c0, c1, in.camera(t),
+                         with_rows, inl, rms);
+      resid[i + 1] = rms;
+      pts[i + 1] = inl;
+      conf[i + 1] = P.r.size() ? (double(inl) / P.r.size()) * std::min(1.0, inl / 100.0) / (1.0 + std::pow(rms / 0.05, 2))
+                               : 0.0;
+      if (!with_rows || P.r.size() == 0) continue;
+      const int n = int(P.r.size());
+      const auto W = P.w.head(n).asDiagonal();
+      B[0][i].noalias() += P.A0.transpose() * W * P.A0;
+      B[0][i + 1].noalias() += P.A1.transpose() * W * P.A1;
+      B[1][i].noalias() -= P.A0.transpose() * W * P.A1;
+      const VecX wr = P.w.head(n).cwiseProduct(P.r);
+      g[i].noalias() += P.A0.transpose() * wr;
+      g[i + 1].noalias() -= P.A1.transpose() * wr;
+    }
+    if (!with_rows) {
+      // Final evaluation: keep the better of the last step and the best so far.
+      if (cost > best_cost) Q = best_Q;
+      break;
+    }
+    for (int i = 0; i < M; ++i) mean_diag += B[0][i].trace();
+    mean_diag = std::max(mean_diag / (M * nv), 1e-9);
+    // Smoothness: small acceleration in the increment space, e_t = (Q_{t+1} - Q_t) - (Q_t - Q_{t-1}).
+    const double ws = s.smoothness * mean_diag;
+    std::vector<VecX> dq(M - 1);
+    for (int i = 0; i + 1 < M; ++i) dq[i] = difference(model, Q[i], Q[i + 1]);
+    double smooth_cost = 0;
+    if (ws > 0) {
+      const MatX I = MatX::Identity(nv, nv);
+      for (int i = 1; i + 1 < M; ++i) {
+        const VecX e = dq[i] - dq[i - 1];
+        smooth_cost += 0.5 * ws * e.squaredNorm();
+        const int idx[3] = {i - 1, i, i + 1};
+        const double c[3] = {1.0, -2.0, 1.0};
+        for (int p = 0; p < 3; ++p) {
+          g[idx[p]] -= ws * c[p] * e;
+          for (int q = p; q < 3; ++q) add_band(B, idx[p], idx[q], (ws * c[p] * c[q]) * I);
+        }
+      }
+    }
+    cost += smooth_cost;
+    // Scene constraints: rows over the frames the quantity spans (weighted; hard = very stiff).
+    for (const SceneConstraint& c : in.scene_constraints) {
+      int span = c.quantity == SceneQuantity::Position ? 1 : (c.quantity == SceneQuantity::Velocity ? 2 : 3);
+      const double coef[3][3] = {{1, 0, 0}, {1, -1, 0}, {1, -2, 1}};
+      for (int i = span - 1; i < M; ++i) {
+        const int t = a + i;
+        if (!c.active(t)) continue;
+        if (c.quantity != SceneQuantity::Position && !c.active(t - span + 1)) continue;
+        Vec3 x = Vec3::Zero();
+        const Vec3 p_now = constraint_point(c, data[i]);
+        for (int k = 0; k < span; ++k) x += coef[span - 1][k] * constraint_point(c, data[i - k]);
+        Vec3 nrm;
+        double h;
+        c.plane(p_now, t, nrm, h);
+        const double e = h - nrm.dot(x);
+        std::vector<Eigen::RowVectorXd> d(span);
+        double dd = 0;
+        for (int k = 0; k < span; ++k) {
+          point_jacobian(model, data[i - k], c.segment, constraint_point(c, data[i - k]), J3);
+          d[k] = coef[span - 1][k] * (nrm.transpose() * J3);
+          dd += d[k].squaredNorm();
+        }
+        const double wc = (c.weight > 0 ? c.weight : 1e3) * mean_diag * nv / std::max(dd, 1e-12);
+        cost += 0.5 * wc * e * e;
+        for (int p = 0; p < span; ++p) {
+          g[i - p] += wc * d[p].transpose() * e;
+          for (int q = p; q < span; ++q) {
+            // block (i-p, i-q): i-q <= i-p
+            add_band(B, i - q, i - p, wc * d[q].transpose() * d[p]);
+          }
+        }
+      }
+    }
+    // 2D joint tracks, per frame.
+    for (const JointTrack2D& tr : in.joint_tracks) {
+      for (int i = 0; i < M; ++i) {
+        auto f = tr.pixels.find(a + i);
+        if (f == tr.pixels.end()) continue;
+        const ImageLevel& Lv = clip.frame(a + i)->levels[L];
+        const Camera cl = level_camera(in.camera(a + i), Lv.scale);
+        const Vec3 pw = data[i].world_from_segment[tr.segment] * tr.p_segment;
+        const Vec3 pc = cl.cam_from_world * pw;
+        if (pc.z() <= 1e-3) continue;
+        point_jacobian(model, data[i], tr.segment, pw, J3);
+        const Eigen::Matrix<double, 2, Eigen::Dynamic> Pj = pixel_jacobian(cl, pw, J3);
+        const Eigen::Vector2d e = f->second * Lv.scale -
+                                  Eigen::Vector2d(cl.f * pc.x() / pc.z() + cl.cx, cl.f * pc.y() / pc.z() + cl.cy);
+        const double sig = s.joint_track_sigma * Lv.scale;
+        double wg2 = 0, sw = 0;
+        const PairTerm& P = pairs[std::max(0, i - 1)];
+        for (int k = 0; k < int(P.r.size()); ++k) {
+          wg2 += P.w[k] * 0.25 * (std::pow(P.gx0[k] + P.gx1[k], 2) + std::pow(P.gy0[k] + P.gy1[k], 2));
+          sw += P.w[k];
+        }
+        // One observation with sigma 1 px counts as joint_track_weight points of mean |g|^2.
+        const double wj = s.joint_track_weight * tr.weight * (sw > 0 ? wg2 / sw : 0.0) / (sig * sig);
+        cost += 0.5 * wj * e.squaredNorm();
+        B[0][i].noalias() += wj * Pj.transpose() * Pj;
+        g[i].noalias() += wj * Pj.transpose() * e;
+      }
+    }
+    // Keyframes.
+    const double wk = (hard ? 1e6 : s.keyframe_weight) * mean_diag;
+    for (int i : {0, M - 1}) {
+      const VecX e = difference(model, Q[i], i == 0 ? Ka : Kb);
+      B[0][i].diagonal().array() += wk;
+      g[i] += wk * e;
+      cost += 0.5 * wk * e.squaredNorm();
+    }
+    if (cost > best_cost && it > 0) {
+      Q = best_Q;
+      lambda *= 6;
+      continue;  // re-linearise at the best poses with more damping
+    }
+    best_cost = cost;
+    best_Q = Q;
+    lambda = std::max(lambda / 3, 1e-7);
+    for (int i = 0; i < M; ++i)
+      B[0][i].diagonal() += lambda * B[0][i].diagonal() + VecX::Constant(nv, 1e-9 * mean_diag);
+    if (!solve_block_banded(B, g, x)) {
+      lambda *= 10;
+      continue;
+    }
+    bool finite = true;
+    for (const VecX& v : x) finite = finite && v.allFinite();
+    if (!finite) break;
+    for (int i = 0; i < M; ++i) {
+      Q[i] = integrate(model, Q[i], x[i]);
+      clamp_to_limits(model, Q[i]);
+    }
+  }
+  if (hard) {
+    Q[0] = Ka;
+    Q[M - 1] = Kb;
+  }
+  Stretch out;
+  out.first = a;
+  out.poses = Q;
+  out.residual = resid;
+  out.confidence = conf;
+  out.points = pts;
+  out.residual[0] = 0.0;
+  out.confidence[0] = 1.0;
+  return out;
+}
+
+Stretch solve_interval_paper(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+                             const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
+  const Model& model = *in.model;
+  const int nv = model.nv;
+  Stretch fwd = track_sequence(in, s, tracker, a, b, Ka, before_a, poll);
+  if (fwd.cancelled || fwd.failed_frame >= 0) return fwd;
+  const int n = int(fwd.poses.size()) - 1;  // velocities q_i, i = 1..n
+  if (n < 1) return fwd;
+  // Seed eq. 13 with A_i q = b_i as the per-frame normal equations H_i q = H_i q0_i and the
+  // keyframe terms linearised as sum_i q_i = d (rotation products ~ sums of rotation vectors).
+  double mean_diag = 0;
+  for (int i = 1; i <= n; ++i) mean_diag += fwd.H[i].trace() / nv;
+  mean_diag = std::max(mean_diag / n, 1e-9);
+  const double lam = s.paper_lambda * mean_diag;
+  std::vector<Eigen::LDLT<MatX>> inv(n + 1);
+  MatX P = MatX::Zero(nv, nv);
+  VecX s0 = VecX::Zero(nv);
+  for (int i = 1; i <= n; ++i) {
+    MatX H = fwd.H[i];
+    H.diagonal().array() += 1e-3 * mean_diag;
+    inv[i].compute(H);
+    P += inv[i].solve(MatX::Identity(nv, nv));
+    s0 += fwd.qdot[i];
+  }
+  const VecX d = difference(model, Ka, Kb);
+  const VecX sum = (MatX::Identity(nv, nv) + lam * P).partialPivLu().solve(s0 + lam * P * d);
+  Stretch out = fwd;
+  out.poses[0] = Ka;
+  for (int i = 1; i <= n; ++i) {
+    const VecX q = fwd.qdot[i] - lam * inv[i].solve(sum - d);
+    out.poses[i] = integrate(model, out.poses[i - 1], q);
+    clamp_to_limits(model, out.poses[i]);
+  }
+  out.poses[n] = Kb;
+  out.H.clear();
+  out.qdot.clear();
+  return out;
+}
+
+}  // namespace reenact
