@@ -94,6 +94,12 @@ class _Track:
         w = np.asarray(t - i0)[..., None]
         return self.smooth[i0] * (1 - w) + self.smooth[i1] * w
 
+    def nearest_arc(self, x, lo, hi):
+        """Arc length of the point of the smooth path nearest to x with arc in [lo, hi]."""
+        arcs = np.linspace(lo, min(hi, self.length), 48)
+        pts = self.point_at(arcs)
+        return float(arcs[np.argmin(np.linalg.norm(pts - x, axis=1))])
+
     def speed_at(self, arc):
         return float(np.interp(self.time_at(arc), np.arange(len(self.speed)), self.speed))
 
@@ -108,11 +114,12 @@ def _rotate2(v, a):
     return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
-def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0), lookahead=1.5,
+def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0), lookahead=None,
                dodge=0.5, path_sigma=None, max_frames=None):
     """Run the field over all agents together (each sees the others where they are now).
     k: Coulomb constant (metres^2: with q = 1 the push equals the pull of the path at
     sqrt(k) metres). max_turn_rate: radians per second. lookahead: metres along its own path an
+    avoiding agent heads for (default: one second of its walk, at least 0.3 m).
     avoiding agent heads for. dodge: how much a head-on push is turned to the walker's right
     (breaks the symmetry of a head-on meeting). Returns a BentPath for every agent (fixed ones
     keep their path)."""
@@ -125,6 +132,7 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
     tracks = [_Track(a.path, sigma) for a in agents]
     n_max = max_frames or int(3 * max(len(a.path) for a in agents))
     turn_step = max_turn_rate / fps
+    looks = [lookahead if lookahead is not None else max(0.3, t.mean_speed * fps) for t in tracks]
 
     pos = [t.smooth[0].copy() for t in tracks]
     head = []
@@ -136,6 +144,7 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
     caught = [False] * len(agents)
     out = [[p.copy()] for p in pos]
     travelled = [[0.0] for _ in agents]
+    history = [[0.0] for _ in agents]  # progress along the own path, per output frame
     clearance = [np.inf] * len(agents)
     contacts = [0] * len(agents)
 
@@ -155,12 +164,13 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
                 continue
             tr = tracks[i]
             x = pos[i]
-            speed = tr.speed_at(progress[i])
+            ahead = looks[i]
+            speed = tr.speed_at(progress[i])  # the tracked walk's speed at this point of its path
             # the wish: own path ahead, or the target
             if a.mode == "avoid":
-                wish = _unit(tr.point_at(progress[i] + lookahead) - x)
+                wish = _unit(tr.point_at(progress[i] + ahead) - x)
                 goal = tr.smooth[-1]
-                if progress[i] >= tr.length - 1e-6 or np.linalg.norm(goal - x) < lookahead:
+                if progress[i] >= tr.length - 1e-6 or np.linalg.norm(goal - x) < ahead:
                     wish = _unit(goal - x)
             else:
                 wish = np.zeros(2)
@@ -184,8 +194,8 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
                 force += f
             want = wish + force
             goal = tr.smooth[-1]
-            homing = (a.mode == "avoid" and progress[i] >= max(0.5 * tr.length, tr.length - 2 * lookahead)
-                      and np.linalg.norm(goal - x) < lookahead)
+            homing = (a.mode == "avoid" and progress[i] >= max(0.5 * tr.length, tr.length - 2 * ahead)
+                      and np.linalg.norm(goal - x) < ahead)
             if np.linalg.norm(want) > 1e-9:
                 desired = np.arctan2(want[1], want[0])
                 turn = np.angle(np.exp(1j * (desired - head[i])))
@@ -218,11 +228,14 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
                     if a.mode == "chase" and j == a.target:
                         caught[i] = True
             moved = float(np.linalg.norm(nx - x))
-            tangent = _unit(tr.point_at(progress[i] + 0.1) - tr.point_at(progress[i]))
-            along = float(np.dot(nx - x, tangent)) if np.linalg.norm(tangent) > 0 else moved
-            progress[i] += max(0.2 * moved, along) if a.mode == "avoid" else moved
+            if a.mode == "avoid":
+                # how far along its own path the walker is: the nearest point a little ahead
+                progress[i] = max(progress[i], tr.nearest_arc(nx, progress[i], progress[i] + ahead))
+            else:
+                progress[i] += moved
             new_pos[i] = nx
             travelled[i].append(travelled[i][-1] + moved)
+            history[i].append(progress[i])
             if a.mode == "chase" and progress[i] >= tr.length:
                 done[i] = True
         pos = new_pos
@@ -272,11 +285,17 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
             scale = new_length / tr.length if tr.length > 1e-9 else 1.0
             src = tr.time_at(arc / scale if scale > 0 else arc)
             reached = bool(np.linalg.norm(path[-1] - tr.smooth[-1]) < 0.05)
+            # the tracked walker may stand a while at its goal: play that too, in place
+            rest = np.arange(np.floor(src[-1]) + 1, len(tr.path), dtype=float)
+            if len(rest):
+                src = np.concatenate([src, rest])
+                path = np.concatenate([path, tr.smooth[rest.astype(int)] - tr.smooth[-1] + path[-1]])
         else:
             scale = 1.0
             src = tr.time_at(arc)  # gait follows the distance walked; stands while blocked
             reached = caught[i]
-        results.append(BentPath(path, src, reached, float(clearance[i]), contacts[i], scale))
+        results.append(BentPath(path, src, reached, float(clearance[i]), contacts[i], scale,
+                                meta={"progress": np.array(history[i][:len(path)])}))
     return results
 
 
