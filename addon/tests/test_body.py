@@ -146,3 +146,78 @@ def test_human_from_joints_follows_given_skeleton():
     lookup = dict(zip(got_names, got))
     for n, p in zip(names, P):
         np.testing.assert_allclose(lookup[n], p, atol=1e-9)
+
+
+def test_visible_points_side_view_hides_far_leg(human):
+    # From the actor's left the left leg stands in front of the right one.
+    cam = _native.Camera(1000.0, 319.5, 239.5, 640, 480, look_at([6.0, 0.0, 0.6], [0.0, 0.0, 0.6]))
+    pose = _native.Pose(human)
+    vis = _native.visible_points(human, pose, cam, points_per_pixel=0.5)
+    n = len(vis["segments"])
+    assert n > 500
+    for key, shape in (("p_segment", (n, 3)), ("p_world", (n, 3)), ("pixels", (n, 2)), ("depth", (n,)),
+                       ("near_silhouette", (n,))):
+        assert vis[key].shape == shape, key
+    inner = ~vis["near_silhouette"]
+    seg = vis["segments"]
+    assert np.sum(inner & (seg == human.segment_index("thigh.L"))) > 100
+    assert np.sum(inner & (seg == human.segment_index("thigh.R"))) == 0
+    # Visible points project where they say, and the label image agrees away from edges.
+    px, depth = cam.project(vis["p_world"])
+    np.testing.assert_allclose(px, vis["pixels"], atol=1e-9)
+    label, zbuf = _native.render_labels(human, pose, cam)
+    assert label.shape == (480, 640) and zbuf.dtype == np.float32
+    ij = np.rint(vis["pixels"][inner]).astype(int)
+    agree = label[ij[:, 1], ij[:, 0]] == seg[inner]
+    assert agree.mean() > 0.95
+    assert np.isinf(zbuf[label < 0]).all()
+
+
+def test_render_surface_points_lie_on_their_segment(human):
+    cam = _native.Camera(800.0, 319.5, 239.5, 640, 480, look_at([0.5, -4.0, 1.2], [0.0, 0.0, 1.0]))
+    pose = _native.Pose(human)
+    label, depth, surf = _native.render_labels(human, pose, cam, with_surface=True)
+    assert surf.shape == (480, 640, 3)
+    on = label >= 0
+    assert np.isnan(surf[~on]).all() and np.isfinite(surf[on]).all()
+    k = human.segment_index("thigh.L")
+    y = surf[label == k][:, 1]
+    assert y.min() > -1e-3 and y.max() < human.solid(k)["length"] + 1e-3
+
+
+def test_sample_surface_density_scales(human):
+    cam = _native.Camera(800.0, 319.5, 239.5, 640, 480, look_at([0.0, -4.0, 1.0], [0.0, 0.0, 1.0]))
+    pose = _native.Pose(human)
+    a = _native.sample_surface(human, pose, cam, 0.25)
+    b = _native.sample_surface(human, pose, cam, 1.0)
+    assert 3.0 < len(b["segments"]) / len(a["segments"]) < 5.0
+    np.testing.assert_allclose(np.linalg.norm(b["normals"], axis=1), 1.0)
+    with pytest.raises(ValueError, match="points_per_pixel"):
+        _native.sample_surface(human, pose, cam, 0.0)
+
+
+def test_collision_distances(human):
+    pose_a = _native.Pose(human)
+    other = _native.standard_human(1.6)
+    pose_b = _native.Pose(other)
+    pose_b.root_translation = pose_a.root_translation + [3.0, 0.0, 0.0]
+    far = _native.body_distances(human, pose_a, other, pose_b)
+    assert far.shape == (17, 17) and far.min() > 1.0
+    pose_b.root_translation = pose_a.root_translation + [0.0, -0.2, 0.0]
+    near = _native.body_distances(human, pose_a, other, pose_b)
+    assert near.min() < 0.0
+    W_a = _native.forward_kinematics(human, pose_a)
+    W_b = _native.forward_kinematics(other, pose_b)
+    i, j = np.unravel_index(np.argmin(near), near.shape)
+    d, ca, cb = _native.solid_distance(human.solid(int(i)), W_a[i], other.solid(int(j)), W_b[j])
+    assert d == pytest.approx(near[i, j])
+    capsule = {"type": "capsule", "length": 1.0, "radii_base": [0.1, 0.1]}
+    shifted = np.eye(4)
+    shifted[0, 3] = 0.5
+    assert _native.solid_distance(capsule, np.eye(4), capsule, shifted)[0] == pytest.approx(0.3)
+    with pytest.raises(ValueError, match="world_from_b"):
+        _native.solid_distance(capsule, np.eye(4), capsule, np.zeros((3, 3)))
+    P = _native.point_distances(human, pose_a, np.array([[0.0, 0.0, 1.1], [5.0, 0.0, 1.0]]))
+    assert P.shape == (2, 17) and P[0].min() < 0.0 < P[1].min()
+    a, b, ra, rb = _native.swept_spheres(human, pose_a)
+    assert a.shape == b.shape == (17, 3) and (ra > 0).all()

@@ -257,12 +257,25 @@ void BodyRaster::render(const Model& model, const Data& data, const Camera& came
       const double Aw = A0 * w0 + A1 * w1 + (-A0 - A1) * w2;
       bool drew = false;
       for (int y = ya; y <= yb; ++y) {
-        double l0 = A0 * xa + B0 * y + C0, l1 = A1 * xa + B1 * y + C1;
-        double inv_z = l0 * w0 + l1 * w1 + (1.0 - l0 - l1) * w2;
+        // The row's span where all three barycentric weights are >= 0 (work ~ covered pixels,
+        // not the bounding box: limb triangles are long slivers).
+        const double c0 = B0 * y + C0, c1 = B1 * y + C1, c2 = 1.0 - c0 - c1, A2 = -A0 - A1;
+        double lo = xa, hi = xb;
+        bool empty = false;
+        auto clip = [&](double A, double c) {
+          if (A > 1e-15) lo = std::max(lo, (-c - 1e-9) / A);
+          else if (A < -1e-15) hi = std::min(hi, (-c - 1e-9) / A);
+          else if (c < -1e-9) empty = true;
+        };
+        clip(A0, c0);
+        clip(A1, c1);
+        clip(A2, c2);
+        if (empty || lo > hi) continue;
+        const int xs = static_cast<int>(std::ceil(lo)), xe = static_cast<int>(std::floor(hi));
+        double inv_z = (A0 * xs + c0) * w0 + (A1 * xs + c1) * w1 + (A2 * xs + c2) * w2;
         float* drow = depth_.data() + static_cast<std::size_t>(y) * width_;
         std::int16_t* lrow = label_.data() + static_cast<std::size_t>(y) * width_;
-        for (int x = xa; x <= xb; ++x, l0 += A0, l1 += A1, inv_z += Aw) {
-          if (l0 < -1e-9 || l1 < -1e-9 || l0 + l1 > 1.0 + 1e-9) continue;
+        for (int x = xs; x <= xe; ++x, inv_z += Aw) {
           const float z = static_cast<float>(1.0 / inv_z);
           if (z < drow[x]) {
             drow[x] = z;

@@ -37,7 +37,7 @@ void sample_surface(const Model& model, const Data& data, const Camera& camera, 
 // touched last time are cleared, so a render costs about the body's pixel area.
 class BodyRaster {
  public:
-  explicit BodyRaster(const Model& model, int sides = 24);
+  explicit BodyRaster(const Model& model, int sides = 16);
 
   void render(const Model& model, const Data& data, const Camera& camera);
 
