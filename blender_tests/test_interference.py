@@ -47,6 +47,11 @@ class Interference(unittest.TestCase):
         self.assertEqual({r.a, r.b}, {"hero", "monster"})
         self.assertIn(r.segment_a, C.BONES)
         self.assertGreater(r.depth, 0.0)
+        # The native solid distance decided (when built); the sphere chains alone agree.
+        from reenact import native
+        self.assertTrue(native.available() and hasattr(native.require(), "solid_distance"))
+        chains = interference.check(bpy.context.scene, use_native=False)
+        self.assertEqual([c.first_frame for c in chains], [expect])
         print(f"reenact: interference hero/monster first at frame {r.first_frame} "
               f"(predicted {expect}): {r.describe()}")
 

@@ -1,5 +1,6 @@
-"""Interference check over a frame range: body solids of characters against each other, and
-against props (meshes, through Blender's BVH tree). Reports the first frame and the pair of each
+"""Interference check over a frame range: body solids of characters against each other (the
+native solid distance, swept spheres with exact closest points), and against props (meshes,
+through Blender's BVH tree, with the solids covered by sphere chains). Reports the first frame and the pair of each
 interpenetration.
 
 A character is an armature whose pose bones carry their segment's solid as the robot model sets
@@ -14,7 +15,7 @@ import bpy
 import numpy as np
 from mathutils.bvhtree import BVHTree
 
-from .core.interference import deepest_overlap, solid_spheres, transform_spheres
+from .core.interference import solid_spheres, transform_spheres
 
 DEFAULT_RADIUS_FRACTION = 0.15
 
@@ -41,23 +42,68 @@ class _Body:
         self.obj = obj
         self.local = []
         self.owner = []
+        self.solids = []
+        self.starts = []
         for pb in obj.pose.bones:
             solid = _solid_of(pb)
             s = solid_spheres(solid)
+            self.starts.append(len(self.owner))
             self.local.append((pb.name, s))
+            self.solids.append({"type": _native_type(solid["type"]), "length": max(float(solid["length"]), 1e-4),
+                                "radii_base": np.asarray(solid["radii_base"], float),
+                                "radii_tip": np.asarray(solid["radii_tip"], float)})
             self.owner += [pb.name] * len(s)
         self.owner = np.array(self.owner, dtype=object)
+        self.starts = np.array(self.starts)
 
-    def world_spheres(self):
+    def pose(self):
+        """(world spheres (k, 4), world_from_segment per segment) at the current frame."""
         mw = np.array(self.obj.matrix_world)
         scale = float(np.cbrt(abs(np.linalg.det(mw[:3, :3]))))
-        parts = []
+        parts, mats = [], []
         for name, s in self.local:
             m = mw @ np.array(self.obj.pose.bones[name].matrix)
             w = transform_spheres(s, m)
             w[:, 3] *= scale
             parts.append(w)
-        return np.concatenate(parts)
+            mats.append(m)
+        return np.concatenate(parts), mats
+
+
+def _native_type(t):
+    t = str(t).lower()
+    return t if t in ("tapered_cylinder", "ellipsoid", "capsule") else "tapered_cylinder"
+
+
+def _native_distance():
+    """The native solid distance (swept spheres, exact closest points), or None without it."""
+    from . import native
+
+    if native.available() and hasattr(native.require(), "solid_distance"):
+        return native.require().solid_distance
+    return None
+
+
+def _body_depth(A, B, pa, pb, solid_distance, margin=0.05):
+    """Deepest interpenetration between bodies A and B: (depth, segment_a, segment_b).
+    The sphere chains find the candidate segment pairs (they cover the solids, so they miss
+    none); the native solid distance decides among them when it is built."""
+    (sa, ma), (sb, mb) = pa, pb
+    d = np.linalg.norm(sa[:, None, :3] - sb[None, :, :3], axis=2)
+    depth = sa[:, None, 3] + sb[None, :, 3] - d
+    seg = np.maximum.reduceat(np.maximum.reduceat(depth, A.starts, axis=0), B.starts, axis=1)
+    if solid_distance is None:
+        i, j = np.unravel_index(int(np.argmax(seg)), seg.shape)
+        return float(seg[i, j]), A.local[i][0], B.local[j][0]
+    best = (-1e9, None, None)
+    for i, j in zip(*np.nonzero(seg > -margin)):
+        dist = solid_distance(A.solids[i], ma[i], B.solids[j], mb[j])[0]
+        if -dist > best[0]:
+            best = (-dist, A.local[i][0], B.local[j][0])
+    if best[1] is None:
+        i, j = np.unravel_index(int(np.argmax(seg)), seg.shape)
+        return float(seg[i, j]) - margin, A.local[i][0], B.local[j][0]
+    return best
 
 
 def _solid_of(pb):
@@ -122,7 +168,7 @@ class _PropTree:
 
 
 def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, step=1,
-          progress=None):
+          progress=None, use_native=True):
     """Interferences over `frames` (default: the scene range). Props are meshes whose geometry
     does not change over the range (they may not be animated: their tree is built once)."""
     scene = scene or bpy.context.scene
@@ -133,6 +179,7 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
                  and not (o.parent and o.parent.type == 'ARMATURE')]
     frames = frames or range(scene.frame_start, scene.frame_end + 1, max(step, 1))
     bodies = [_Body(c) for c in characters]
+    solid_distance = _native_distance() if use_native else None
     depsgraph = bpy.context.evaluated_depsgraph_get()
     saved = scene.frame_current
     found = {}
@@ -142,14 +189,14 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
         trees = [(p, t) for p, t in trees if t.tree is not None]
         for n, f in enumerate(frames):
             scene.frame_set(f)
-            world = [b.world_spheres() for b in bodies]
+            posed = [b.pose() for b in bodies]
             for i in range(len(bodies)):
                 for j in range(i + 1, len(bodies)):
-                    depth, sa, sb = deepest_overlap(world[i], bodies[i].owner, world[j], bodies[j].owner)
+                    depth, sa, sb = _body_depth(bodies[i], bodies[j], posed[i], posed[j], solid_distance)
                     if depth > tolerance:
                         _note(found, bodies[i].obj.name, bodies[j].obj.name, sa, sb, f, depth)
                 for p, tree in trees:
-                    depth, seg = tree.depth(world[i], bodies[i].owner)
+                    depth, seg = tree.depth(posed[i][0], bodies[i].owner)
                     if depth > tolerance:
                         _note(found, bodies[i].obj.name, p.name, seg, p.name, f, depth)
             if progress:

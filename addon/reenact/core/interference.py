@@ -2,7 +2,8 @@
 
 Each segment's solid (tapered elliptic cylinder, ellipsoid or capsule along the segment's +Y) is
 covered by a chain of spheres along its axis whose radii follow the taper (the mean of the two
-half-axes); two bodies interpenetrate where spheres of different bodies overlap. The chain is
+half-axes). The chains test solids against prop meshes and pick the candidate segment pairs
+between bodies, which the native solid distance (swept spheres) then measures. The chain is
 dense enough (spacing <= half the smaller radius) that the covering deviates from the swept
 solid by under 4 % of its radius.
 """
@@ -37,12 +38,3 @@ def transform_spheres(spheres, world_from_segment):
     out = spheres.copy()
     out[:, :3] = spheres[:, :3] @ m[:3, :3].T + m[:3, 3]
     return out
-
-
-def deepest_overlap(spheres_a, owner_a, spheres_b, owner_b):
-    """Deepest sphere overlap between two bodies: (depth, segment_a, segment_b), depth > 0 when
-    they interpenetrate (negative: clearance). owner_* give each sphere's segment name."""
-    d = np.linalg.norm(spheres_a[:, None, :3] - spheres_b[None, :, :3], axis=2)
-    depth = spheres_a[:, None, 3] + spheres_b[None, :, 3] - d
-    i, j = np.unravel_index(int(np.argmax(depth)), depth.shape)
-    return float(depth[i, j]), owner_a[i], owner_b[j]
