@@ -189,6 +189,32 @@ class Modify(unittest.TestCase):
         self.assertGreater(np.linalg.norm(pa[:, :2] - pb[:, :2], axis=1).min(), 0.6)
         del mid, quat
 
+    def test_join_a_keyframed_fall(self):
+        from reenact import ops_modify
+        from reenact.core import quat
+        from reenact.core.warp import motion_from_keyframes
+
+        m = self.motion
+        obj, walk = _armature("walker", m, "walk")
+        q0, r0 = m.rotations[0], m.root_translation[0]
+        pitch = quat.from_axis_angle([1.0, 0.0, 0.0], -1.4)
+        fall = motion_from_keyframes(m.skeleton, [(1, q0, r0), (16, q0, r0 + [0, -0.3, -0.25]),
+                                                  (36, quat.mul(pitch[None], q0), r0 + [0, -0.8, -0.75])], fps=30)
+        src = bpy.data.actions.new("tmp")
+        fall_action = ops_modify.write_action(obj, src, fall, "x")
+        fall_action.name = "fall"
+        obj.animation_data.action = walk
+        self._select(obj)
+        self.assertEqual(bpy.ops.reenact.join_action(action="fall", frame=100, blend=10), {'FINISHED'})
+        new = obj.animation_data.action
+        self.assertEqual(new.name, "walk.join")
+        self.assertEqual(int(new.frame_range[1]), 100 + 35)
+        hips = _world_heads(obj, "Hips", [99, 100, 101, 135])
+        self.assertLess(np.linalg.norm(hips[2] - hips[1]), 0.1)           # no jump at the join
+        self.assertLess(hips[3][2], hips[1][2] - 0.6)                     # it ends fallen
+        with self.assertRaises(RuntimeError):
+            bpy.ops.reenact.join_action(action="no such action", frame=100)
+
     def test_errors_are_reported_not_raised(self):
         data = bpy.data.armatures.new("empty")
         obj = bpy.data.objects.new("empty", data)

@@ -283,6 +283,33 @@ class REENACT_OT_warp_motion(_Modify, bpy.types.Operator):
         return f"'{new.name}': {len(edits)} keyframe edit(s), {out.n_frames} frames"
 
 
+class REENACT_OT_join_action(_Modify, bpy.types.Operator):
+    """Join another action (e.g. a fall made from keyframes) onto the active one at a frame: placed where the character is, facing its way, and warped into it over the blend frames"""
+    bl_idname = "reenact.join_action"
+    bl_label = "Join Action"
+
+    action: StringProperty(name="Then", description="Action that follows (same armature)")
+    frame: IntProperty(name="At Frame", default=0, description="Last frame of the active action kept (0: current frame)")
+    start: IntProperty(name="From Frame", default=0, description="First frame of the joined action (0: its first)")
+    blend: IntProperty(name="Blend Frames", default=10, min=1)
+
+    def modify(self, context):
+        from .core.warp import transition
+
+        arm, first_action = _active_armature(context)
+        second_action = bpy.data.actions.get(self.action)
+        if second_action is None:
+            raise ModifyError(f"no action named '{self.action}' to join")
+        first = motion_from_action(arm, first_action)
+        second = motion_from_action(arm, second_action)
+        at = (self.frame or context.scene.frame_current) - first.frame_start
+        start = (self.start or second.frame_start) - second.frame_start
+        out = transition(first, second, at, blend=self.blend, second_start=start)
+        new = write_action(arm, first_action, out, "join")
+        new["reenact_joined"] = second_action.name
+        return f"'{new.name}': '{first_action.name}' to frame {at + first.frame_start}, then '{second_action.name}'"
+
+
 # -- potential field ----------------------------------------------------------------------------
 
 def _world_root_path(obj, frames, context):
@@ -459,6 +486,7 @@ class REENACT_PT_modify(bpy.types.Panel):
         col = self.layout.column(align=True)
         col.operator(REENACT_OT_add_warp_key.bl_idname, icon='KEY_HLT')
         col.operator(REENACT_OT_warp_motion.bl_idname, icon='MOD_SIMPLEDEFORM')
+        col.operator(REENACT_OT_join_action.bl_idname, icon='ACTION_TWEAK')
         col.operator(REENACT_OT_potential_field.bl_idname, icon='FORCE_CHARGE')
         col.operator(REENACT_OT_fix_foot_contact.bl_idname, icon='SNAP_FACE')
         o = context.active_object
@@ -472,6 +500,7 @@ class REENACT_PT_modify(bpy.types.Panel):
 classes = (
     REENACT_OT_add_warp_key,
     REENACT_OT_warp_motion,
+    REENACT_OT_join_action,
     REENACT_OT_potential_field,
     REENACT_OT_fix_foot_contact,
     REENACT_PT_modify,
