@@ -14,6 +14,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _harness  # noqa: E402
 
 import bpy  # noqa: E402
+from mathutils import Vector  # noqa: E402
 
 from reenact import compose  # noqa: E402
 from reenact.core import schedule as sch  # noqa: E402
@@ -88,6 +89,66 @@ class Compose(unittest.TestCase):
         self.assertEqual(list(scene["reenact_interference"]), [])
 
 
+class PropsAndCamera(unittest.TestCase):
+    def test_obj_blend_link_append_and_animated_camera(self):
+        d = os.path.join(OUT, "props")
+        shutil.rmtree(d, ignore_errors=True)
+        os.makedirs(d)
+        with open(os.path.join(d, "rock.obj"), "w") as f:
+            f.write("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n")
+        bpy.ops.wm.read_homefile(use_empty=True)
+        mesh = bpy.data.meshes.new("table")
+        mesh.from_pydata([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [], [(0, 1, 2, 3)])
+        table = bpy.data.objects.new("Table", mesh)
+        bpy.data.libraries.write(os.path.join(d, "set.blend"), {table}, fake_user=True)
+        bpy.data.objects.remove(table)
+        with open(os.path.join(d, "scene.toml"), "w") as f:
+            f.write(f"""
+[scene]
+frame_end = 20
+[camera]
+lens = 50
+keys = [{{frame = 1, position = [0, -8, 2], look_at = [0, 0, 1]}},
+        {{frame = 20, position = [4, -8, 2], look_at = [0, 0, 1]}}]
+[[characters]]
+name = "solo"
+[[props]]
+name = "rock"
+mesh = "rock.obj"
+position = [2, 0, 0]
+[[props]]
+name = "table_linked"
+blend = "set.blend"
+object = "Table"
+link = true
+position = [-2, 0, 0]
+[[props]]
+name = "table_copy"
+blend = "set.blend"
+object = "Table"
+position = [0, 3, 0]
+""")
+        summary = compose.compose_file(os.path.join(d, "scene.toml"))
+        self.assertEqual(summary["characters"], {"solo": 0})
+        rock = bpy.data.objects["rock"]
+        self.assertEqual(rock.type, 'MESH')
+        self.assertAlmostEqual(rock.location.x, 2.0)
+        holder = bpy.data.objects["table_linked"]
+        self.assertEqual(holder.instance_type, 'COLLECTION')
+        self.assertIsNotNone(holder.instance_collection.objects[0].library)
+        copy = next(o for o in bpy.context.scene.objects if o.type == 'MESH' and o.name.startswith("table_copy"))
+        self.assertIsNone(copy.library)
+        self.assertAlmostEqual(copy.location.y, 3.0)
+        cam = bpy.context.scene.camera
+        self.assertEqual(cam.data.lens, 50)
+        bpy.context.scene.frame_set(20)
+        self.assertAlmostEqual(cam.matrix_world.translation.x, 4.0, places=4)
+        bpy.context.scene.frame_set(1)
+        self.assertAlmostEqual(cam.matrix_world.translation.x, 0.0, places=4)
+        forward = cam.matrix_world.to_3x3() @ Vector((0, 0, -1))
+        self.assertGreater(forward.dot((Vector((0, 0, 1)) - Vector((0, -8, 2))).normalized()), 0.999)
+
+
 class BadScenes(unittest.TestCase):
     def test_unknown_action_changes_nothing(self):
         d = _copy_sample("unknown_action")
@@ -97,11 +158,15 @@ class BadScenes(unittest.TestCase):
         with open(out, "wb") as f:
             f.write(b"previous result")
         digest = hashlib.sha256(open(out, "rb").read()).hexdigest()
+        lib = os.path.join(d, "actions.blend")
+        lib_digest = hashlib.sha256(open(lib, "rb").read()).hexdigest()
         rc, err = _cli("compose", os.path.join(d, "scene.toml"), "--out", out)
         self.assertEqual(rc, 1)
         lines = err.strip().splitlines()
+        self.assertEqual(len(lines), 1, err)
         self.assertIn(f"{os.path.join(d, 'hero.schedule')}:6:8: unknown action 'backflip'", lines[-1])
         self.assertEqual(hashlib.sha256(open(out, "rb").read()).hexdigest(), digest)
+        self.assertEqual(hashlib.sha256(open(lib, "rb").read()).hexdigest(), lib_digest)
         self.assertNotIn("Traceback", err)
 
     def test_bad_line_fails_before_blender(self):
