@@ -312,19 +312,22 @@ class REENACT_OT_join_action(_Modify, bpy.types.Operator):
 
 # -- potential field ----------------------------------------------------------------------------
 
-def _world_root_path(obj, frames, context):
-    """World XY of an object's root bone head (or origin) at scene frames, evaluated (NLA too)."""
+def _world_root_paths(objects, frames, context):
+    """World XY of each object's root bone head (or origin) at scene frames, as the scene
+    evaluates them (NLA strips included); one scene evaluation per frame for all of them."""
     scene = context.scene
     keep = scene.frame_current
-    out = []
-    root = _bone_order(obj)[0].name if obj.type == 'ARMATURE' else None
-    for f in frames:
-        scene.frame_set(int(f))
-        m = obj.matrix_world
-        p = m @ obj.pose.bones[root].head if root else m.translation
-        out.append((p[0], p[1]))
-    scene.frame_set(keep)
-    return np.array(out)
+    roots = [_bone_order(o)[0].name if o.type == 'ARMATURE' else None for o in objects]
+    out = [[] for _ in objects]
+    try:
+        for f in frames:
+            scene.frame_set(int(f))
+            for i, (o, root) in enumerate(zip(objects, roots)):
+                p = o.matrix_world @ o.pose.bones[root].head if root else o.matrix_world.translation
+                out[i].append((p[0], p[1]))
+    finally:
+        scene.frame_set(keep)
+    return [np.array(p) for p in out]
 
 
 class REENACT_OT_potential_field(_Modify, bpy.types.Operator):
@@ -369,9 +372,8 @@ class REENACT_OT_potential_field(_Modify, bpy.types.Operator):
             others = [tgt] + [o for o in others if o is not tgt]
         # the others keep playing past the range: give them room to be where they will be
         extra = np.arange(b + 1, b + 1 + 2 * len(frames))
-        for o in others:
-            agents.append(Agent(_world_root_path(o, np.concatenate([frames, extra]), context), "fixed",
-                                charge=self.charge, radius=self.radius, name=o.name))
+        for o, p in zip(others, _world_root_paths(others, np.concatenate([frames, extra]), context)):
+            agents.append(Agent(p, "fixed", charge=self.charge, radius=self.radius, name=o.name))
         props = [Prop(np.array(o.matrix_world.translation)[:2], radius=self.prop_radius, charge=self.charge, name=o.name)
                  for o in context.selected_objects if o.type != 'ARMATURE']
         bent = bend_paths(agents, props, k=self.strength, fps=part.fps)[0]
