@@ -73,6 +73,24 @@ class Interference(unittest.TestCase):
         self.assertEqual(bpy.ops.reenact.check_interference(), {'FINISHED'})
         self.assertTrue(bpy.context.scene["reenact_interference"][0].startswith(f"frame {expect}:"))
 
+    def test_placement_check(self):
+        """The check the viewport runs after a move (debounced; here called directly, since the
+        depsgraph handler only acts with a screen)."""
+        from reenact import ops_schedule
+
+        hero = C.make_character("hero", (0, 1.0, 0), 0)
+        C.make_character("monster", (0, 0, 0), 0)
+        _glide(hero, 29, "glide")
+        scene = bpy.context.scene
+        scene.reenact_check_on_placement = True
+        ops_schedule._pending["scene"] = scene
+        ops_schedule._placement_check()
+        self.assertEqual(len(scene["reenact_interference"]), 1)
+        hero.location.x = 3.0  # moved clear
+        ops_schedule._pending["scene"] = scene
+        ops_schedule._placement_check()
+        self.assertEqual(list(scene["reenact_interference"]), [])
+
     def test_clear_scene(self):
         hero = C.make_character("hero", (0, 2.0, 0), 0)
         C.make_character("monster", (0, 0, 0), 0)

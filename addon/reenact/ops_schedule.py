@@ -104,6 +104,39 @@ class REENACT_OT_check_interference(bpy.types.Operator):
         return {'FINISHED'}
 
 
+# -- interference at placement time: after the artist moves a character or prop (G/R in the
+# viewport), a debounced check over the scene range (sub-sampled to at most ~60 frames).
+_pending = {"scene": None}
+
+
+def _placement_check():
+    from . import interference
+
+    scene = _pending["scene"]
+    _pending["scene"] = None
+    try:
+        if scene is None or not getattr(scene, "reenact_check_on_placement", False):
+            return None
+        step = max(1, (scene.frame_end - scene.frame_start + 1) // 60)
+        found = interference.check(scene, step=step)
+        scene["reenact_interference"] = [r.describe() for r in found]
+    except (ReferenceError, RuntimeError, ValueError) as exc:
+        print(f"reenact: placement check skipped: {exc}")
+    return None
+
+
+def _on_depsgraph(scene, depsgraph):
+    if not getattr(scene, "reenact_check_on_placement", False) or bpy.context.screen is None:
+        return
+    if getattr(bpy.context.screen, "is_animation_playing", False):
+        return
+    moved = any(u.is_updated_transform and isinstance(u.id, bpy.types.Object)
+                and u.id.type in ('ARMATURE', 'MESH') for u in depsgraph.updates)
+    if moved and _pending["scene"] is None:
+        _pending["scene"] = scene
+        bpy.app.timers.register(_placement_check, first_interval=0.6)
+
+
 class REENACT_PT_schedule(bpy.types.Panel):
     bl_label = "Schedule & Placement"
     bl_space_type = 'VIEW_3D'
@@ -119,8 +152,24 @@ class REENACT_PT_schedule(bpy.types.Panel):
                 layout.label(text=str(obj["reenact_schedule"]), icon='FILE_TEXT')
         layout.operator("reenact.import_schedule", icon='NLA')
         layout.operator("reenact.check_interference", icon='MOD_PHYSICS')
+        layout.prop(context.scene, "reenact_check_on_placement")
         for line in list(context.scene.get("reenact_interference", []))[:8]:
             layout.label(text=str(line), icon='ERROR')
 
 
 classes = (REENACT_OT_import_schedule, REENACT_OT_check_interference, REENACT_PT_schedule)
+
+
+def register_extra():
+    bpy.types.Scene.reenact_check_on_placement = BoolProperty(
+        name="Check While Placing",
+        description="Run the interference check (sub-sampled frames) after a character or prop "
+                    "is moved in the viewport")
+    if _on_depsgraph not in bpy.app.handlers.depsgraph_update_post:
+        bpy.app.handlers.depsgraph_update_post.append(_on_depsgraph)
+
+
+def unregister_extra():
+    if _on_depsgraph in bpy.app.handlers.depsgraph_update_post:
+        bpy.app.handlers.depsgraph_update_post.remove(_on_depsgraph)
+    del bpy.types.Scene.reenact_check_on_placement

@@ -307,6 +307,8 @@ def build(obj, schedule, actions):
         for a in old_actions:
             if a.users == 0:
                 bpy.data.actions.remove(a)
+        if ad.action is not None and not ad.action.get(DERIVED_KEY):
+            ad.action.use_fake_user = True  # the artist's action stays in the file
         ad.action = None
         # Derived actions key quaternions (an Euler source is converted when sampled).
         for act in created_actions:
