@@ -127,6 +127,20 @@ class TwoCharacters(unittest.TestCase):
         self.assertGreater(abs(left.angle), 0.5)
         self.assertLess(abs(right.angle), 0.05)
 
+    def test_bake_reproduces_the_strips(self):
+        before = {f: C.root_world(self.monster, f).copy() for f in range(0, 101, 7)}
+        arm_before = {f: (C.root_world(self.monster, f), self.monster.pose.bones["left_upper_arm"].matrix.copy())
+                      for f in (55, 66)}
+        act = schedule_nla.bake(self.monster)
+        self.assertTrue(all(t.mute for t in self.monster.animation_data.nla_tracks))
+        self.assertIs(self.monster.animation_data.action, act)
+        err = max((C.root_world(self.monster, f) - p).length for f, p in before.items())
+        self.assertLess(err, 1e-4)
+        for f, (_, m) in arm_before.items():
+            bpy.context.scene.frame_set(f)
+            m2 = self.monster.pose.bones["left_upper_arm"].matrix
+            self.assertLess(max(abs(m2[i][j] - m[i][j]) for i in range(4) for j in range(4)), 1e-4)
+
     def test_reimport_replaces(self):
         before = len(self.hero.animation_data.nla_tracks)
         r = bpy.ops.reenact.import_schedule(filepath=self.paths["hero"], character="hero")

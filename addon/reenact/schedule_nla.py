@@ -333,6 +333,50 @@ def build(obj, schedule, actions):
     return created_tracks
 
 
+def bake(obj, frame_start=None, frame_end=None, name=None, replace=True):
+    """One action with a key per frame holding what the schedule's NLA strips play (rotations of
+    every bone, the root's location), for tools that work on a single action (motion warping,
+    potential fields). With `replace` the schedule tracks are muted and the baked action becomes
+    the character's active action (unmute the tracks or re-import the schedule to go back)."""
+    scene = bpy.context.scene
+    ad = obj.animation_data
+    tracks = [t for t in (ad.nla_tracks if ad else []) if t.name.startswith(TRACK_PREFIX)]
+    if not tracks:
+        raise ScheduleBuildError(f"'{obj.name}' has no schedule strips to bake")
+    a = int(frame_start if frame_start is not None else min(t.strips[0].frame_start for t in tracks))
+    b = int(frame_end if frame_end is not None else math.ceil(schedule_end(obj)))
+    root = root_bone(obj.data).name
+    frames = list(range(a, b + 1))
+    per_bone = {pb.name: {"rotation_quaternion": [[] for _ in range(4)]} for pb in obj.pose.bones}
+    per_bone[root]["location"] = [[] for _ in range(3)]
+    keep = scene.frame_current
+    prev = {}
+    try:
+        for f in frames:
+            scene.frame_set(f)
+            for pb in obj.pose.bones:
+                q = pb.matrix_basis.to_quaternion()
+                if pb.name in prev and q.dot(prev[pb.name]) < 0:
+                    q.negate()
+                prev[pb.name] = q
+                for j in range(4):
+                    per_bone[pb.name]["rotation_quaternion"][j].append(q[j])
+                if pb.name == root:
+                    loc = pb.matrix_basis.translation
+                    for j in range(3):
+                        per_bone[root]["location"][j].append(loc[j])
+    finally:
+        scene.frame_set(keep)
+    act = _write_action(name or f"{obj.name}.baked", [float(f) for f in frames], per_bone)
+    act["reenact_baked_from"] = str(obj.get("reenact_schedule", ""))
+    act.use_fake_user = True
+    if replace:
+        for t in tracks:
+            t.mute = True
+        ad.action = act
+    return act
+
+
 def schedule_end(obj):
     """Last scene frame the character's schedule strips cover."""
     ends = [s.frame_end for t in obj.animation_data.nla_tracks if t.name.startswith(TRACK_PREFIX)
