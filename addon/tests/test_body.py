@@ -221,3 +221,14 @@ def test_collision_distances(human):
     assert P.shape == (2, 17) and P[0].min() < 0.0 < P[1].min()
     a, b, ra, rb = _native.swept_spheres(human, pose_a)
     assert a.shape == b.shape == (17, 3) and (ra > 0).all()
+
+
+def test_point_jacobian_in_camera_frame(human):
+    T = look_at([1.0, -3.0, 1.5], [0.0, 0.0, 1.0])
+    cam = _native.Camera(800.0, 320.0, 240.0, 640, 480, T)
+    pose = _native.Pose(human)
+    W = _native.forward_kinematics(human, pose)
+    p = W[7][:3, 3]
+    Jw = _native.point_jacobian(human, pose, 7, p)
+    Jc = _native.point_jacobian(human, pose, 7, p, camera=cam)
+    np.testing.assert_allclose(Jc, T[:3, :3] @ Jw, atol=1e-12)

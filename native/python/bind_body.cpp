@@ -570,14 +570,17 @@ void wrap_body(py::module_& m) {
         py::arg("model"), py::arg("pose"),
         "(names, positions (N, 3)) of the model's landmarks (standard joint names incl. tips) at the pose");
   m.def("point_jacobian",
-        [](const Model& mo, const Pose& p, const py::object& seg, const py::handle& pw) {
+        [](const Model& mo, const Pose& p, const py::object& seg, const py::handle& pw, const py::object& camera) {
           const Data d = evaluated(mo, p);
           MatX J(3, mo.nv);
           point_jacobian(mo, d, segment_arg(mo, seg, "segment"), vec3_arg(pw, "p_world"), J);
+          // Camera frame (seed eq. 7 with p in camera coordinates): the camera is fixed, so R_cw J.
+          if (!camera.is_none()) return MatX(camera.cast<const Camera&>().cam_from_world.linear() * J);
           return J;
         },
-        py::arg("model"), py::arg("pose"), py::arg("segment"), py::arg("p_world"),
-        "J_p_q (3, nv) for a world point rigidly attached to `segment` (index or name), seed eq. 7");
+        py::arg("model"), py::arg("pose"), py::arg("segment"), py::arg("p_world"), py::arg("camera") = py::none(),
+        "J_p_q (3, nv) for a world point rigidly attached to `segment` (index or name), seed eq. 7; "
+        "in the camera frame when `camera` is given");
   m.def("points_jacobian",
         [](const Model& mo, const Pose& p, const py::handle& segs, const py::handle& pw) {
           const Points3 P = points_arg(pw, "p_world");
