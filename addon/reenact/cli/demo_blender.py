@@ -1,0 +1,255 @@
+# Runs inside `blender -b` for `./reenact demo` (after the tracking, which runs outside):
+#   blender -b --factory-startup --addons reenact --python demo_blender.py -- JOB.json RESULT.json
+# JOB.json (written by cmd_demo.py): the actions per character (per-frame poses on the standard
+# human of the character's height), the libraries to write, the scene file, the modifications
+# (potential field chase ranges, foot contact), the looks, the render settings and the .blend to
+# save. Progress lines start with "reenact:"; the outcome (or a one-line error) -> RESULT.json.
+import json
+import math
+import os
+import sys
+import time
+
+import bpy
+import numpy as np
+
+
+def _say(msg):
+    print(f"reenact: demo: {msg}", flush=True)
+
+
+def build_libraries(context, job):
+    """One action library per character: the tracked and keyframed actions retargeted to its
+    body, saved through reenact.library (fresh file each run: the inputs decide its content)."""
+    from reenact import library, ops_model
+    from reenact.core import trackjob
+
+    for name, ch in job["characters"].items():
+        path = ch["library"]
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        for p in (path, path + "1"):
+            if os.path.exists(p):
+                os.remove(p)
+        rig = ops_model.create_robot_armature(context, trackjob.standard_model(ch["height"]), f"{name}_library_rig")
+        for act_name, a in ch["actions"].items():
+            samples = {i + 1: {"pose": pose, "residual": r}
+                       for i, (pose, r) in enumerate(zip(a["poses"], a["residuals"]))}
+            action = ops_model.action_from_samples(rig, samples, act_name)
+            if a.get("inplace"):
+                action["reenact_inplace"] = True
+            stored = library.save_action(action, path, metadata=a["metadata"], tags=tuple(a["tags"]),
+                                         name=act_name, description=a.get("description", ""))
+            _say(f"{name}: action '{stored}' ({len(a['poses'])} frames, {a['metadata'].get('source', '')}) "
+                 f"-> {os.path.relpath(path)}")
+        for child in list(rig.children):
+            bpy.data.objects.remove(child, do_unlink=True)
+        bpy.data.objects.remove(rig, do_unlink=True)
+        for act in list(bpy.data.actions):
+            bpy.data.actions.remove(act)
+
+
+def _material(name, color, roughness=0.6, metallic=0.0, noise=0.0):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    bsdf = nodes.get("Principled BSDF")
+    bsdf.inputs["Base Color"].default_value = (*color, 1.0)
+    bsdf.inputs["Roughness"].default_value = roughness
+    bsdf.inputs["Metallic"].default_value = metallic
+    if noise > 0:  # a mottled skin / cloth so the body reads as a surface
+        tex = nodes.new("ShaderNodeTexNoise")
+        tex.inputs["Scale"].default_value = 9.0
+        ramp = nodes.new("ShaderNodeValToRGB")
+        ramp.color_ramp.elements[0].color = (*[c * (1 - noise) for c in color], 1)
+        ramp.color_ramp.elements[1].color = (*[min(1.0, c * (1 + noise)) for c in color], 1)
+        links.new(tex.outputs["Fac"], ramp.inputs["Fac"])
+        links.new(ramp.outputs["Color"], bsdf.inputs["Base Color"])
+    mat.diffuse_color = (*color, 1.0)
+    return mat
+
+
+def apply_look(obj, look):
+    """The character's body: its solids made bulkier/slimmer (and kept as the collision solids,
+    so the interference check uses what is rendered) in its own material."""
+    from reenact import ops_model
+
+    desc = ops_model.model_description(obj)
+    bulk = float(look.get("bulk", 1.0))
+    for s in desc["segments"]:
+        so = s["solid"]
+        k = bulk * float(look.get("segments", {}).get(s["name"], 1.0))
+        so["radii_base"] = [r * k for r in so["radii_base"]]
+        so["radii_tip"] = [r * k for r in so["radii_tip"]]
+    ops_model._store_desc(obj, desc)
+    ops_model._set_solid_props(obj, desc)
+    mesh = ops_model.build_solids_mesh(obj, desc)
+    mat = _material(f"{obj.name} body", look["color"], look.get("roughness", 0.6),
+                    look.get("metallic", 0.0), look.get("noise", 0.15))
+    mesh.data.materials.clear()
+    mesh.data.materials.append(mat)
+    mesh.show_transparent = False
+    for poly in mesh.data.polygons:
+        poly.use_smooth = True
+    return mesh
+
+
+def bake_timeline(context, obj, frames):
+    """The character's NLA (its schedule) evaluated per frame into one action, made active with
+    the schedule tracks muted: motion modification works on a whole timeline."""
+    from reenact import ops_modify
+    from reenact.core.motion import Motion
+
+    scene = context.scene
+    skel = ops_modify.skeleton_from_armature(obj)
+    rot = np.zeros((len(frames), len(skel), 4))
+    loc = np.zeros((len(frames), 3))
+    root = obj.pose.bones[skel.names[0]]
+    for i, f in enumerate(frames):
+        scene.frame_set(int(f))
+        for k, name in enumerate(skel.names):
+            rot[i, k] = obj.pose.bones[name].rotation_quaternion
+        loc[i] = root.location
+    ml = np.array(obj.data.bones[skel.names[0]].matrix_local)
+    motion = Motion(skel, ml[:3, 3] + loc @ ml[:3, :3].T, rot,
+                    fps=scene.render.fps / scene.render.fps_base, frame_start=int(frames[0]))
+    source = bpy.data.actions.new(f"{obj.name}.timeline")
+    for tr in obj.animation_data.nla_tracks:
+        tr.mute = True
+    action = ops_modify.write_action(obj, source, motion, "baked")
+    return action
+
+
+def run_operator(context, obj, op, **kw):
+    view_layer = context.view_layer
+    for o in view_layer.objects:
+        o.select_set(False)
+    view_layer.objects.active = obj
+    obj.select_set(True)
+    result = op(**kw)
+    if 'FINISHED' not in result:
+        raise RuntimeError(f"{op.idname_py()} on '{obj.name}' did not finish ({result})")
+    return obj.animation_data.action
+
+
+def root_path(context, obj, frames):
+    scene = context.scene
+    out = []
+    for f in frames:
+        scene.frame_set(int(f))
+        root = obj.pose.bones[0]
+        p = obj.matrix_world @ root.head
+        out.append((p.x, p.y, p.z))
+    return np.array(out)
+
+
+def main():
+    argv = sys.argv[sys.argv.index("--") + 1:]
+    job_path, result_path = argv[0], argv[1]
+    with open(job_path) as f:
+        job = json.load(f)
+    t = {}
+    t0 = time.monotonic()
+    context = bpy.context
+    from reenact import compose, interference
+
+    compose.clear_scene(context.scene)
+    build_libraries(context, job)
+    t["library"] = time.monotonic() - t0
+    t0 = time.monotonic()
+    summary = compose.compose_file(job["scene"], check=False)
+    scene = context.scene
+    chars = {name: bpy.data.objects[name] for name in job["characters"]}
+    for name, obj in chars.items():
+        apply_look(obj, job["characters"][name]["look"])
+    t["compose"] = time.monotonic() - t0
+    t0 = time.monotonic()
+    frames = list(range(scene.frame_start, scene.frame_end + 1))
+    # bake every character first: the field sees the others where their schedules put them
+    for name, obj in chars.items():
+        bake_timeline(context, obj, frames)
+    report = {"modifications": []}
+    for m in job.get("modify", []):
+        obj = chars[m["character"]]
+        before = root_path(context, obj, frames)
+        if m["op"] == "chase":
+            run_operator(context, obj, bpy.ops.reenact.potential_field, mode='CHASE', target=m["target"],
+                         frame_start=m["frames"][0], frame_end=m["frames"][1], strength=m.get("k", 1.0),
+                         radius=m.get("radius", 0.35))
+        elif m["op"] == "avoid":
+            run_operator(context, obj, bpy.ops.reenact.potential_field, mode='AVOID',
+                         frame_start=m["frames"][0], frame_end=m["frames"][1], strength=m.get("k", 1.0),
+                         radius=m.get("radius", 0.35))
+        elif m["op"] == "feet":
+            run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=True, floor_height=0.0,
+                         use_scene_constraints=False)
+        else:
+            raise ValueError(f"{job_path}: modify: unknown op '{m['op']}'")
+        after = root_path(context, obj, frames)
+        moved = float(np.max(np.linalg.norm((after - before)[:, :2], axis=1)))
+        act = obj.animation_data.action
+        line = f"{m['op']} {m['character']} frames {m.get('frames', [frames[0], frames[-1]])}: " \
+               f"action '{act.name}', root moved up to {moved:.2f} m"
+        if act.get("reenact_foot_slide_cm"):
+            s = list(act["reenact_foot_slide_cm"])
+            line += f", foot slide max {s[0]:.1f} cm -> {s[1]:.2f} cm"
+        report["modifications"].append(line)
+        _say(line)
+    # where the actors are relative to each other: the story's beats, measured
+    names = list(chars)
+    if len(names) == 2:
+        pa, pb = root_path(context, chars[names[0]], frames), root_path(context, chars[names[1]], frames)
+        d = np.linalg.norm((pa - pb)[:, :2], axis=1)
+        report["distance"] = {"min": float(d.min()), "min_frame": int(frames[int(np.argmin(d))]),
+                              "per_second": [round(float(x), 2) for x in d[::24]]}
+        feet = {}
+        for name, obj in chars.items():
+            zs = []
+            for f in frames[::6]:
+                scene.frame_set(f)
+                zs.append(min((obj.matrix_world @ obj.pose.bones[b].tail).z for b in ("foot.L", "foot.R")))
+            feet[name] = [round(float(min(zs)), 3), round(float(np.median(zs)), 3)]
+        report["lowest_toe_min_median"] = feet
+        _say(f"distance {names[0]}-{names[1]}: min {d.min():.2f} m at frame {report['distance']['min_frame']}; "
+             f"per second {report['distance']['per_second']}")
+    t["modify"] = time.monotonic() - t0
+    t0 = time.monotonic()
+    found = interference.check(scene, step=job.get("interference_step", 2))
+    report["interference"] = [r.describe() for r in found]
+    scene["reenact_interference"] = report["interference"]
+    for line in report["interference"] or ["none"]:
+        _say(f"interference: {line}")
+    t["interference"] = time.monotonic() - t0
+    r = job["render"]
+    compose.apply_render_settings(scene, resolution=r["resolution"], samples=r["samples"], output=r["out"])
+    if r.get("frame_step", 1) > 1:  # the quick version: the same story in fewer frames
+        scene.render.frame_map_old = int(r["frame_step"])
+        scene.render.frame_map_new = 1
+        scene.frame_start = 1
+        scene.frame_end = int(math.ceil(frames[-1] / r["frame_step"]))
+        scene.render.fps = max(1, int(round(scene.render.fps / r["frame_step"])))
+    scene.cycles.max_bounces = 4
+    scene.render.film_transparent = False
+    tmp = os.path.join(os.path.dirname(job["blend"]), f".demo.{os.getpid()}.tmp.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False)
+    os.replace(tmp, job["blend"])
+    report["timings"] = t
+    report["frames"] = [scene.frame_start, scene.frame_end]
+    report["fps"] = scene.render.fps
+    report["compose"] = summary
+    return report
+
+
+if __name__ == "__main__":
+    result_file = sys.argv[sys.argv.index("--") + 2]
+    try:
+        result = main()
+        result["ok"] = True
+    except Exception as exc:  # noqa: BLE001 - one line to the CLI
+        import traceback
+
+        if os.environ.get("REENACT_DEBUG"):
+            traceback.print_exc()
+        result = {"ok": False, "error": str(exc).splitlines()[0] if str(exc) else type(exc).__name__}
+    with open(result_file, "w") as f:
+        json.dump(result, f)
+    sys.exit(0 if result["ok"] else 2)

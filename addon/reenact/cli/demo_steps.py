@@ -1,0 +1,485 @@
+"""The demo's steps outside Blender (`./reenact demo`, sample_scenes/monster_and_heroine).
+
+Sources -> shots -> tracked (or keyframed) poses, each cached under out/demo/cache/ by a hash of
+its inputs:
+- the walk: the man in the black coat in vtest.avi (real footage), 2D joint markers at four
+  keyframes aligned into 3D poses (trackjob.align, facing his walking direction), put on the
+  floor, then tracked with floor-contact and straight-walk scene constraints;
+- the hit: a punch (Bandai Namco mocap) rendered as an old film by the synthetic-film benchmark
+  (bench_synthetic: MakeHuman mesh, Cycles, film look), tracked from a few keyframes;
+- the fall and the turn: made from keyframes (fall.keyframes.json), no film shows them.
+Everything here is plain Python + numpy + OpenCV (the native module for tracking); the Blender
+side (library, compose, modify, render) is cli/demo_blender.py.
+"""
+import hashlib
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from .common import OUT_DIR, ROOT, ReenactError, log
+
+SCENE_DIR = os.path.join(ROOT, "sample_scenes", "monster_and_heroine")
+WORK = os.path.join(OUT_DIR, "demo")
+CACHE = os.path.join(WORK, "cache")
+SCENE_FPS = 24.0
+
+
+def _say(msg):
+    log(f"reenact: demo: {msg}")
+
+
+def _sha(*parts):
+    h = hashlib.sha1()
+    for p in parts:
+        h.update(p if isinstance(p, bytes) else json.dumps(p, sort_keys=True, default=str).encode())
+        h.update(b"|")
+    return h.hexdigest()[:16]
+
+
+def _file_key(path):
+    """Cheap identity of a big input file (clips): size + mtime; small text files by content."""
+    st = os.stat(path)
+    if st.st_size < 1 << 20:
+        with open(path, "rb") as f:
+            return f.read()
+    return f"{os.path.abspath(path)}:{st.st_size}:{int(st.st_mtime)}"
+
+
+def write_json(path, data):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as f:
+        json.dump(data, f)
+    os.replace(tmp, path)
+
+
+def read_json(path, what):
+    from ..core import shot as shotfmt
+
+    try:
+        return shotfmt.load_json(path, what)
+    except shotfmt.ShotError as exc:
+        raise ReenactError(str(exc)) from None
+
+
+# -- the hit clip: a keyframed punch filmed by the benchmark's body ---------------------------
+
+def hit_clip(recipe_path):
+    """Render (or reuse) the hit clip. Returns {clip, truth, fps, frames, camera, seconds}."""
+    from . import bench_synthetic as bs
+    from ..core import skeleton_map as SM
+
+    r = read_json(recipe_path, "hit clip recipe")
+    bvh = os.path.normpath(os.path.join(os.path.dirname(recipe_path), r["bvh"]))
+    if not os.path.exists(bvh):
+        raise ReenactError(f"{recipe_path}: bvh: {bvh} not found (the shared mocap data is absent)")
+    t0 = time.monotonic()
+    frames = tuple(r["frames"])
+    motion = bs.prepare_motion(bvh, None, float(r["fps"]), frames)
+    J = motion["joints"]
+    az, el, dist = r["camera"]
+    W, H = r["resolution"]
+    cam = bs.choose_camera(np.concatenate([J[k] for k in J]), az, el, dist, r.get("lens", 35.0), W, H)
+    frames_dir, key, t_render = bs.render_film(motion, cam, int(r.get("samples", 4)))
+    numbers = list(range(motion["start"], motion["stop"]))
+    look_dir = os.path.join(bs.CACHE, key, f"{r['look']}-{r.get('seed', 0)}-{motion['start']}-{motion['stop']}")
+    clip = os.path.join(look_dir, "clip.avi")
+    truth = os.path.join(look_dir, "truth.json")
+    if not (os.path.exists(clip) and os.path.exists(truth)):
+        bs.apply_look(frames_dir, numbers, r["look"], int(r.get("seed", 0)), look_dir, motion["fps"])
+        bs.write_truth(look_dir, motion, cam, list(SM.ROBOT_JOINTS))
+    return {"clip": clip, "truth": truth, "fps": motion["fps"], "frames": len(numbers),
+            "seconds": time.monotonic() - t0, "rendered_seconds": t_render, "recipe": r}
+
+
+def hit_shot(info):
+    """The hit clip as a shot: the film's camera, the filmed body's rest joints as the model,
+    the true pose at every `keyframe_every`-th frame as the artist's keyframes (frame 1 = first)."""
+    from ..core import shot as shotfmt
+
+    truth = read_json(info["truth"], "truth file")
+    cam = truth["camera"]
+    segs = truth["segments"]
+    every = int(info["recipe"].get("keyframe_every", 10))
+    n = len(truth["frames"])
+    picks = sorted(set(list(range(0, n, every)) + [n - 1]))
+    keyframes = []
+    for i in picks:
+        p = truth["frames"][i]["pose"]
+        keyframes.append({"frame": i + 1, "root_translation": p["root_translation"],
+                          "rotations": {s: q for s, q in zip(segs, p["rotations"])}})
+    shot = {"reenact_shot": 1, "clip": info["clip"], "frame_range": [1, n], "fps": info["fps"],
+            "camera": {"focal_px": cam["f"], "principal": [cam["cx"], cam["cy"]],
+                       "size": [cam["width"], cam["height"]], "cam_from_world": cam["cam_from_world"]},
+            "model": {"joints": truth["rest_joints"]}, "keyframes": keyframes,
+            "settings": {"mode": "FULL"}}
+    return shotfmt.validate(shot, info["truth"])
+
+
+# -- the walk from vtest.avi ---------------------------------------------------------------------
+
+def walk_shot(align_path, constraints_path):
+    """The vtest shot with its marker frames aligned into keyframes (facing the direction the
+    markers move, then put on the floor along the camera ray) and the scene constraints."""
+    from ..core import shot as shotfmt, trackjob as TJ, quat as Q
+
+    try:
+        shot = shotfmt.load(align_path, constraints_path=constraints_path)
+    except shotfmt.ShotError as exc:
+        raise ReenactError(str(exc)) from None
+    if not os.path.exists(shot["clip"]):
+        raise ReenactError(f"{align_path}: clip {shot['clip']} not found (Debian package opencv-doc)")
+    desc = TJ.describe_spec(shot["model"])
+    model = TJ.native_model(shot["model"])
+    N = TJ._n()
+    markers = sorted(shot["markers"], key=lambda m: m["frame"])
+    # heading: the walker faces where the pelvis markers go (image x -> world x for this camera)
+    first, last = markers[0]["joints"], markers[-1]["joints"]
+    dx = np.mean([last[k][0] - first[k][0] for k in ("left_hip", "right_hip") if k in first and k in last])
+    cfw = np.asarray(shot["camera"]["cam_from_world"], float)
+    world_dir = np.linalg.inv(cfw)[:3, 0] * np.sign(dx)       # camera x axis in world
+    yaw = math.atan2(world_dir[1], world_dir[0]) - math.atan2(-1.0, 0.0)  # rest faces -Y
+    R0 = np.asarray(model.world_from_segment_rest(0))[:3, :3]
+    q_yaw = Q.from_matrix(R0.T @ Q.to_matrix([math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]) @ R0)
+    keyframes = []
+    for m in markers:
+        init = TJ.initial_pose_in_view(desc, shot["camera"], m)
+        init["rotations"] = {"pelvis": [float(x) for x in q_yaw]}
+        try:
+            pose, err = TJ.align(desc, shot["camera"], TJ.shot_cam(shot, m["frame"]), m["joints"], init)
+        except ValueError as exc:
+            raise ReenactError(f"{align_path}: markers at frame {m['frame']}: {exc}") from None
+        pose = on_floor(model, N, shot, m["frame"], pose)
+        keyframes.append(dict(pose, frame=m["frame"], aligned_error_px=err))
+        _say(f"vtest frame {m['frame']}: aligned from {len(m['joints'])} markers ({err:.2f} px)")
+    shot["keyframes"] = keyframes
+    shot["markers"] = []
+    # straight walk along the keyframes' pelvis line
+    a = np.asarray(keyframes[0]["root_translation"]); b = np.asarray(keyframes[-1]["root_translation"])
+    d = (b - a)[:2] / max(1e-9, np.linalg.norm((b - a)[:2]))
+    for c in shot["constraints"]:
+        if c["type"] == "straight_walk":
+            c["direction"] = [float(d[0]), float(d[1]), 0.0]
+    return shot
+
+
+def on_floor(model, N, shot, frame, pose):
+    """Slide a pose along the camera ray through its pelvis until its lowest foot point touches
+    z = 0 (the floor): one view leaves the depth to the body's size in pixels, which a few
+    pixels of marker error change by a few per cent; the floor fixes it."""
+    from ..core import trackjob as TJ
+
+    p = TJ.to_native_pose(model, pose)
+    names, P = N.joint_positions(model, p)
+    J = dict(zip(names, np.asarray(P)))
+    lowest = min(J["left_toe"][2], J["right_toe"][2], J["left_ankle"][2] - 0.06, J["right_ankle"][2] - 0.06)
+    cfw = np.asarray(TJ.shot_cam(shot, frame), float)
+    centre = -cfw[:3, :3].T @ cfw[:3, 3]
+    ray = np.asarray(pose["root_translation"]) - centre
+    ray /= np.linalg.norm(ray)
+    t = -lowest / ray[2]
+    out = dict(pose)
+    out["root_translation"] = [float(x) for x in np.asarray(pose["root_translation"]) + t * ray]
+    return out
+
+
+# -- tracking (cached) ---------------------------------------------------------------------------
+
+def tracker_ready():
+    from ..core import trackjob as TJ
+    from .. import native
+
+    try:
+        N = native.require()
+    except Exception:  # noqa: BLE001 - absence reported by the caller
+        return False
+    return hasattr(TJ, "track") and (hasattr(N, "track") or hasattr(N, "Tracker"))
+
+
+def track(name, shot, force_interpolate=False):
+    """Per-frame poses of a shot: {"frames": [{frame, root_translation, rotations, residual,
+    points}], "method", "seconds", "keyframes"}; cached by the shot's content and clip."""
+    from ..core import trackjob as TJ
+
+    method = "tracker" if tracker_ready() and not force_interpolate else "interpolated"
+    native_so = [os.path.join(ROOT, "addon", "reenact", f) for f in os.listdir(os.path.join(ROOT, "addon", "reenact"))
+                 if f.startswith("_native")]
+    key = _sha(name, method, shot, _file_key(shot["clip"]),
+               [int(os.path.getmtime(p)) for p in native_so] if method == "tracker" else 0)
+    path = os.path.join(CACHE, f"track-{name}-{key}.json")
+    if os.path.exists(path):
+        with open(path) as f:
+            out = json.load(f)
+        out["cached"] = True
+        return out
+    a, b = shot["frame_range"]
+    t0 = time.monotonic()
+    if method == "tracker":
+        def progress(fraction, message, frames=None):
+            _say(f"track {name}: {message}")
+            return True
+        try:
+            result = TJ.track(shot, (a, b), progress=progress)
+        except (ValueError, RuntimeError) as exc:
+            raise ReenactError(f"tracking {name}: {exc}") from None
+        frames = [dict(fr) for fr in result["frames"]]
+    else:
+        _say(f"track {name}: the tracker's Python API is not available: keyframes interpolated")
+        frames = interpolate(shot, a, b)
+    out = {"name": name, "method": method, "frames": frames, "seconds": time.monotonic() - t0,
+           "keyframes": [k["frame"] for k in shot["keyframes"]], "fps": shot.get("fps", SCENE_FPS),
+           "key": key}
+    write_json(path, out)
+    out["cached"] = False
+    return out
+
+
+def interpolate(shot, a, b):
+    """Keyframe poses slerped in between (the baseline when no tracker is built)."""
+    from ..core import quat as Q
+
+    ks = shot["keyframes"]
+    segs = list(ks[0]["rotations"])
+    frames = []
+    for f in range(a, b + 1):
+        lo = max([k for k in ks if k["frame"] <= f], key=lambda k: k["frame"], default=ks[0])
+        hi = min([k for k in ks if k["frame"] >= f], key=lambda k: k["frame"], default=ks[-1])
+        t = 0.0 if hi["frame"] == lo["frame"] else (f - lo["frame"]) / (hi["frame"] - lo["frame"])
+        rots = {s: [float(x) for x in Q.slerp(np.asarray(lo["rotations"][s]), np.asarray(hi["rotations"][s]), t)]
+                for s in segs}
+        root = (1 - t) * np.asarray(lo["root_translation"]) + t * np.asarray(hi["root_translation"])
+        frames.append({"frame": f, "root_translation": [float(x) for x in root], "rotations": rots,
+                       "residual": float("nan")})
+    return frames
+
+
+# -- poses -> the scene's frame rate and body -----------------------------------------------------
+
+def resample(frames, src_fps, dst_fps=SCENE_FPS):
+    """Per-frame poses at another frame rate (slerp / lerp), first frame kept; returns a list."""
+    from ..core import quat as Q
+
+    n = len(frames)
+    segs = list(frames[0]["rotations"])
+    R = np.array([[fr["rotations"][s] for s in segs] for fr in frames], float)
+    R = Q.make_continuous(R, axis=0)
+    T = np.array([fr["root_translation"] for fr in frames], float)
+    m = int(math.floor((n - 1) * dst_fps / src_fps + 1e-6)) + 1
+    out = []
+    for j in range(m):
+        x = j * src_fps / dst_fps
+        i = min(int(x), n - 2)
+        t = x - i
+        rots = Q.slerp(R[i], R[i + 1], np.full(len(segs), t))
+        out.append({"root_translation": [float(v) for v in (1 - t) * T[i] + t * T[i + 1]],
+                    "rotations": {s: [float(v) for v in rots[k]] for k, s in enumerate(segs)}})
+    return out
+
+
+def retarget(poses, src_rest_joints, src_height, dst_height):
+    """Poses of one body onto the standard human of another height: the same world rotations of
+    every segment (through the rest frames of both), the root scaled by the leg lengths."""
+    from ..core import skeleton_map as SM, trackjob as TJ
+
+    N = TJ._n()
+    dst_model = N.standard_human(float(dst_height))
+    names, P = N.standard_human_joints(float(dst_height))
+    dst_rest = {k: np.asarray(p) for k, p in zip(names, P)}
+    dst = SM.RestModel(dst_rest, [np.asarray(dst_model.world_from_segment_rest(k))[:3, :3]
+                                  for k in range(len(dst_model))])
+    if src_rest_joints is None:  # already the standard human: only the size changes
+        src_rest = {k: v * (src_height / dst_height) for k, v in dst_rest.items()}
+        src = SM.RestModel(src_rest, dst.rest_rot)
+    else:
+        src_rest = {k: np.asarray(v, float) for k, v in src_rest_joints.items()}
+        src = SM.RestModel(src_rest)
+    segs = src.names
+    Qs = np.array([[p["rotations"].get(s, [1, 0, 0, 0]) for s in segs] for p in poses], float)
+    D = src.deltas_from_local(Qs)
+    Qd = dst.local_from_deltas(D)
+    leg = lambda J: np.linalg.norm(np.asarray(J["left_hip"]) - J["left_knee"]) + np.linalg.norm(
+        np.asarray(J["left_knee"]) - J["left_ankle"])
+    s = leg(dst_rest) / leg(src_rest)
+    floor = min(src_rest["left_toe"][2], src_rest["left_ankle"][2] - 0.06)
+    dst_floor = min(dst_rest["left_toe"][2], dst_rest["left_ankle"][2] - 0.06)
+    out = []
+    for i, p in enumerate(poses):
+        t = np.asarray(p["root_translation"], float)
+        t = np.array([t[0] * s, t[1] * s, (t[2] - floor) * s + dst_floor])
+        out.append({"root_translation": [float(x) for x in t],
+                    "rotations": {n: [float(x) for x in Qd[i, k]] for k, n in enumerate(segs)}})
+    return out
+
+
+def keyframed(spec_path, height):
+    """Poses of a keyframe file (fall.keyframes.json: per key a frame, the root offset from the
+    standing pelvis, rotations as rotation vectors in degrees in each segment's rest frame) on
+    the standard human of `height`, splined by core.warp.motion_from_keyframes."""
+    from ..core import motion as M, quat as Q, trackjob as TJ, warp
+
+    spec = read_json(spec_path, "keyframe file")
+    N = TJ._n()
+    model = N.standard_human(float(height))
+    skel = M.skeleton_from_model(model)
+    segs = list(model.segment_names)
+    pelvis = np.asarray(model.world_from_segment_rest(0))[:3, 3]
+    scale = float(height) / 1.75
+    keys = []
+    for i, k in enumerate(spec.get("keys") or []):
+        rots = np.tile([1.0, 0, 0, 0], (len(segs), 1))
+        for seg, rv in (k.get("rotations") or {}).items():
+            if seg not in segs:
+                raise ReenactError(f"{spec_path}: keys[{i}].rotations: no segment '{seg}' "
+                                   f"(segments: {', '.join(segs)})")
+            rots[segs.index(seg)] = Q.exp(np.radians(np.asarray(rv, float)))
+        root = pelvis + scale * np.asarray(k.get("root", [0, 0, 0]), float)
+        keys.append((int(k["frame"]), rots, root))
+    if len(keys) < 2:
+        raise ReenactError(f"{spec_path}: needs at least two keys")
+    motion = warp.motion_from_keyframes(skel, keys, fps=float(spec.get("fps", SCENE_FPS)))
+    return [{"root_translation": [float(x) for x in motion.root_translation[i]],
+             "rotations": {s: [float(x) for x in motion.rotations[i, k]] for k, s in enumerate(segs)}}
+            for i in range(motion.n_frames)], spec
+
+
+# -- the figure a person judges the tracking by ----------------------------------------------------
+
+EDGES = [("head_top", "head"), ("head", "neck"), ("neck", "left_shoulder"), ("neck", "right_shoulder"),
+         ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"), ("right_shoulder", "right_elbow"),
+         ("right_elbow", "right_wrist"), ("neck", "chest"), ("chest", "abdomen"), ("abdomen", "pelvis"),
+         ("pelvis", "left_hip"), ("pelvis", "right_hip"), ("left_hip", "left_knee"), ("left_knee", "left_ankle"),
+         ("left_ankle", "left_toe"), ("right_hip", "right_knee"), ("right_knee", "right_ankle"),
+         ("right_ankle", "right_toe")]
+
+
+def tracking_figure(shot, result, markers, out_png, picks=None):
+    """A PNG: the tracked model (solids outline + skeleton; left side green, right side orange)
+    drawn over the clip's frames at a few frames, zoomed on the actor, with the 2D markers where
+    there are some, above the per-frame residual curve (keyframes marked)."""
+    import cv2
+    from ..core import trackjob as TJ
+
+    N = TJ._n()
+    model = TJ.native_model(shot["model"])
+    cam_spec = shot["camera"]
+    cap = cv2.VideoCapture(shot["clip"])
+    frames = {fr["frame"]: fr for fr in result["frames"]}
+    a, b = min(frames), max(frames)
+    picks = picks or sorted(set(int(round(x)) for x in np.linspace(a, b, 6)))
+    tiles = []
+    for f in picks:
+        cap.set(cv2.CAP_PROP_POS_FRAMES, f - 1)
+        ok, img = cap.read()
+        if not ok:
+            raise ReenactError(f"{shot['clip']}: cannot read frame {f}")
+        cam = TJ.native_camera(cam_spec, TJ.shot_cam(shot, f))
+        p = TJ.to_native_pose(model, frames[f])
+        uv = TJ.project_joints(model, cam, p)
+        # solids as point clouds along each segment: a silhouette of the model
+        W = np.asarray(N.forward_kinematics(model, p))
+        over = img.copy()
+        for k in range(len(model)):
+            so = model.solid(k)
+            L = float(so["length"])
+            rb, rt = np.asarray(so["radii_base"]), np.asarray(so["radii_tip"])
+            ts = np.linspace(0, 1, 12)
+            ang = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+            pts = []
+            for t in ts:
+                r = (1 - t) * rb + t * rt
+                if so["type"] == "ellipsoid":
+                    r = r * math.sqrt(max(0.0, 1 - (2 * t - 1) ** 2))
+                for a_ in ang:
+                    pts.append([r[0] * math.cos(a_), t * L, r[1] * math.sin(a_)])
+            pts = np.asarray(pts) @ W[k][:3, :3].T + W[k][:3, 3]
+            px, depth = cam.project(pts)
+            name = model.segment_names[k]
+            col = (60, 200, 60) if name.endswith(".L") else (40, 140, 255) if name.endswith(".R") else (230, 200, 60)
+            hull = cv2.convexHull(np.asarray(px, np.float32).reshape(-1, 1, 2).astype(np.int32))
+            cv2.fillConvexPoly(over, hull, col)
+        img = cv2.addWeighted(over, 0.45, img, 0.55, 0)
+        for j0, j1 in EDGES:
+            if j0 in uv and j1 in uv:
+                side = (0, 255, 0) if "left" in j1 else (0, 128, 255) if "right" in j1 else (255, 255, 0)
+                cv2.line(img, tuple(int(round(v)) for v in uv[j0]), tuple(int(round(v)) for v in uv[j1]),
+                         side, 1, cv2.LINE_AA)
+        for m in markers:
+            if m["frame"] == f:
+                for xy in m["joints"].values():
+                    cv2.drawMarker(img, (int(round(xy[0])), int(round(xy[1]))), (255, 0, 255),
+                                   cv2.MARKER_CROSS, 5, 1)
+        xs = np.array([v[0] for v in uv.values()]); ys = np.array([v[1] for v in uv.values()])
+        cx, cy = int(np.mean(xs)), int(np.mean(ys))
+        half = int(max(np.ptp(ys), 40) * 0.75)
+        x0, y0 = max(0, cx - half), max(0, cy - half)
+        crop = img[y0:y0 + 2 * half, x0:x0 + 2 * half]
+        crop = cv2.resize(crop, (240, 240), interpolation=cv2.INTER_CUBIC)
+        res = frames[f].get("residual")
+        label = f"frame {f}" + (" (keyframe)" if f in result["keyframes"] else "")
+        cv2.putText(crop, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 2, cv2.LINE_AA)
+        cv2.putText(crop, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+        tiles.append(crop)
+    strip = np.concatenate(tiles, axis=1)
+    Wp = strip.shape[1]
+    Hp = 200
+    plot = np.full((Hp, Wp, 3), 255, np.uint8)
+    x0, y0, x1, y1 = 60, 30, Wp - 20, Hp - 35
+    res = np.array([frames[f].get("residual", float("nan")) for f in range(a, b + 1)], float)
+    finite = res[np.isfinite(res)]
+    ymax = float(np.percentile(finite, 98)) * 1.15 if finite.size else 1.0
+    ymax = ymax if ymax > 0 else 1.0
+    X = lambda f: int(x0 + (x1 - x0) * (f - a) / max(1, b - a))
+    Y = lambda v: int(y1 - (y1 - y0) * min(v, ymax) / ymax)
+    cv2.rectangle(plot, (x0, y0), (x1, y1), (0, 0, 0), 1)
+    for k in result["keyframes"]:
+        cv2.line(plot, (X(k), y0), (X(k), y1), (190, 190, 190), 1)
+    pts = [(X(f), Y(v)) for f, v in zip(range(a, b + 1), res) if np.isfinite(v)]
+    if len(pts) > 1:
+        cv2.polylines(plot, [np.array(pts, np.int32)], False, (200, 60, 20), 2)
+    for t in np.linspace(0, ymax, 3):
+        cv2.putText(plot, f"{t:.3g}", (5, Y(t) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
+    title = (f"{os.path.basename(shot['clip'])}: tracked model over the footage (green = left side, "
+             f"orange = right, magenta = the 2D markers); below: residual per frame ({result['method']})")
+    cv2.putText(plot, title, (x0, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)
+    cv2.putText(plot, f"frame {a} .. {b}; grey lines = keyframes" +
+                ("" if finite.size else "  (no residuals: keyframes interpolated, tracker not built)"),
+                (x0, Hp - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)
+    img = np.concatenate([strip, plot], axis=0)
+    os.makedirs(os.path.dirname(out_png), exist_ok=True)
+    tmp = out_png + ".tmp.png"
+    cv2.imwrite(tmp, img)
+    os.replace(tmp, out_png)
+    return out_png
+
+
+def contact_sheet(frames_dir, first, last, out_png, count=12, fps=SCENE_FPS):
+    """A grid of `count` rendered frames, each labelled with its frame number and time."""
+    import cv2
+
+    picks = sorted(set(int(round(x)) for x in np.linspace(first, last, count)))
+    tiles = []
+    for f in picks:
+        img = cv2.imread(os.path.join(frames_dir, f"frame_{f:04d}.png"))
+        if img is None:
+            continue
+        h, w = img.shape[:2]
+        s = 320.0 / w
+        img = cv2.resize(img, (320, int(round(h * s))), interpolation=cv2.INTER_AREA)
+        label = f"{f}  ({(f - first) / fps:.1f} s)"
+        cv2.putText(img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(img)
+    if not tiles:
+        raise ReenactError(f"{frames_dir}: no rendered frames for the contact sheet")
+    cols = 4
+    while len(tiles) % cols:
+        tiles.append(np.zeros_like(tiles[0]))
+    rows = [np.concatenate(tiles[i:i + cols], axis=1) for i in range(0, len(tiles), cols)]
+    sheet = np.concatenate(rows, axis=0)
+    tmp = out_png + ".tmp.png"
+    cv2.imwrite(tmp, sheet)
+    os.replace(tmp, out_png)
+    return out_png
