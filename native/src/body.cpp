@@ -450,7 +450,17 @@ Model human_from_joints(const HumanJoints& joints) {
     s.joint = d.joint;
     const Vec3 origin = P(d.from);
     const Vec3 bone = P(d.to) - origin;
-    const Eigen::Matrix3d R = bone_frame(bone, hint_vector(d.z_hint), d.name);
+    Vec3 hint = hint_vector(d.z_hint);
+    if (d.joint == JointType::Hinge && s.parent >= 0) {
+      // A rest pose with the elbow/knee already bent fixes the hinge: its axis is normal to the
+      // plane of the two bones, flexion towards the side the limb already bends to (sign kept
+      // from the anatomical hint, so a hyperextended rest does not flip it).
+      const Vec3 u = (P(d.from) - P(kSegments[s.parent].from)).normalized();
+      const Vec3 f = bone.normalized();
+      const Vec3 bend = -(u - u.dot(f) * f);
+      if (bend.norm() > std::sin(0.15)) hint = bend.dot(hint) >= 0.0 ? bend : Vec3(-bend);
+    }
+    const Eigen::Matrix3d R = bone_frame(bone, hint, d.name);
     Isometry3 world_from_rest = Isometry3::Identity();
     world_from_rest.linear() = R;
     world_from_rest.translation() = origin;

@@ -175,3 +175,31 @@ TEST(kinematics, human_from_joints_t_pose_and_missing_joints) {
   bad.positions.pop_back();
   EXPECT_THROW(human_from_joints(bad), std::invalid_argument);
 }
+
+TEST(kinematics, bent_rest_elbow_sets_the_hinge_plane) {
+  // A rest skeleton whose left elbow is bent 40 degrees upward-forward (out of the usual
+  // sagittal plane): further flexion must stay in the plane of upper arm and forearm.
+  HumanJoints j = standard_human_joints(1.75);
+  auto at = [&](const std::string& n) -> Vec3& {
+    for (std::size_t i = 0; i < j.names.size(); ++i)
+      if (j.names[i] == n) return j.positions[i];
+    throw std::runtime_error(n);
+  };
+  const Vec3 shoulder = at("left_shoulder"), elbow = at("left_elbow");
+  const Vec3 u = (elbow - shoulder).normalized();
+  const Vec3 side = Vec3(0.3, -1.0, 0.8).cross(u).cross(u).normalized() * -1.0;  // some direction _|_ u
+  const double bend = 40.0 * M_PI / 180.0;
+  const Vec3 f = std::cos(bend) * u + std::sin(bend) * side;
+  at("left_wrist") = elbow + 0.26 * f;
+  at("left_hand_tip") = elbow + 0.44 * f;
+  const Model m = human_from_joints(j);
+  Data d(m);
+  Pose p = Pose::rest(m);
+  p.rotations[m.segment_index("forearm.L")] = quat_exp(Vec3(0.7, 0, 0));
+  forward_kinematics(m, d, p);
+  const Vec3 e = landmark(m, d, "left_elbow"), w = landmark(m, d, "left_wrist");
+  const Vec3 normal = u.cross(f).normalized();
+  EXPECT_NEAR((w - e).normalized().dot(normal), 0.0, 1e-9);
+  // and it bends further, not back: the angle to the upper arm grows by 0.7 rad
+  EXPECT_NEAR(std::acos((w - e).normalized().dot(u)), bend + 0.7, 1e-9);
+}
