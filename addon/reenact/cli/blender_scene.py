@@ -17,8 +17,18 @@ def _say(msg):
 
 def _save_atomic(path):
     tmp = os.path.join(os.path.dirname(os.path.abspath(path)), f".{os.path.basename(path)}.{os.getpid()}.tmp.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False, relative_remap=True)
-    os.replace(tmp, path)
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False, relative_remap=True)
+        os.replace(tmp, path)
+    except (RuntimeError, OSError) as exc:
+        # Blender's own message names neither file (e.g. a full disk says "No such file"):
+        # name the target and say that the previous file is untouched.
+        for junk in (tmp, tmp + "@"):
+            if os.path.exists(junk):
+                os.remove(junk)
+        why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RuntimeError(f"{path}: saving failed ({why.removeprefix('Error: ')}); "
+                           f"the previous file is unchanged") from None
 
 
 def _png_complete(path):
