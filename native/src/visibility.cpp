@@ -31,9 +31,14 @@ void capsule_axis(const Solid& s, double& r, double& y0, double& y1) {
 void ring_points(int segment, double a, double b, double y, double ny, int n, double phase,
                  std::vector<SurfaceSample>& out, double na, double nb) {
   // Points (a cos, y, b sin) with normals from (na cos, ny, nb sin) normalised.
+  const double step = 2.0 * M_PI / n, cs = std::cos(step), ss = std::sin(step);
+  double c = std::cos(phase * step), s = std::sin(phase * step);
   for (int j = 0; j < n; ++j) {
-    const double phi = (j + phase) * 2.0 * M_PI / n;
-    const double c = std::cos(phi), s = std::sin(phi);
+    if (j > 0) {
+      const double c2 = c * cs - s * ss;
+      s = s * cs + c * ss;
+      c = c2;
+    }
     SurfaceSample p;
     p.segment = segment;
     p.p_segment = Vec3(a * c, y, b * s);
@@ -61,9 +66,14 @@ void sample_solid(const Solid& solid, int segment, double spacing, std::vector<S
         // Normal of (x/a(y))^2 + (z/b(y))^2 = 1 at (a cos, y, b sin): (cos/a, -(cos^2 a'/a + sin^2 b'/b), sin/b);
         // the y part depends on phi, so compute per point.
         const double phase = (i % 2) ? 0.5 : 0.0;
+        const double step = 2.0 * M_PI / n, cs = std::cos(step), ss = std::sin(step);
+        double c = std::cos(phase * step), s = std::sin(phase * step);
         for (int j = 0; j < n; ++j) {
-          const double phi = (j + phase) * 2.0 * M_PI / n;
-          const double c = std::cos(phi), s = std::sin(phi);
+          if (j > 0) {  // rotate (c, s) by one step instead of calling cos/sin per point
+            const double c2 = c * cs - s * ss;
+            s = s * cs + c * ss;
+            c = c2;
+          }
           SurfaceSample p;
           p.segment = segment;
           p.p_segment = Vec3(a * c, t * L, b * s);
