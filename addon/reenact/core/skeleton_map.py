@@ -256,7 +256,12 @@ class MappedSkeleton:
     def __init__(self, bvh, mapping=None, unit=None):
         from . import bvh as B
         self.bvh = bvh
-        self.mapping = dict(mapping) if mapping is not None else auto_map(bvh.names)
+        if mapping is None:
+            try:
+                mapping = auto_map(bvh.names)
+            except ValueError as exc:  # name the file the joint names came from
+                raise ValueError(f"{bvh.path}: {exc}") from None
+        self.mapping = dict(mapping)
         check_mapping(self.mapping, bvh)
         self.unit = bvh.detect_unit() if unit is None else (unit, B.UNITS[unit])
         self.scale = self.unit[1]
