@@ -73,6 +73,7 @@ struct Clip::Capture {
 Clip::Clip(const std::string& path, const ClipOptions& options)
     : path_(path), options_(options), cap_(new Capture) {
   if (path.empty()) throw std::invalid_argument("clip path is empty");
+  if (options.single_thread) cv::setNumThreads(1);
   const bool pattern = path.find('%') != std::string::npos;
   if (!pattern && !file_exists(path)) throw std::runtime_error(path + ": clip file not found");
   if (options_.scale <= 0.0 || !std::isfinite(options_.scale))

@@ -138,6 +138,11 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
   const Model& model = *in.model;
   Clip& clip = *in.clip;
   const int nv = model.nv;
+  tracker.set_pass(s.init_level, s.init_iterations);
+  struct Restore {
+    FrameTracker& t;
+    ~Restore() { t.set_pass(0, 0); }
+  } restore{tracker};
   Stretch fwd = track_sequence(in, s, tracker, a, b, Ka, before_a, poll);
   if (fwd.cancelled || fwd.failed_frame >= 0) return fwd;
   double last_r = fwd.residual.back();

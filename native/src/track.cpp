@@ -137,7 +137,8 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
   std::vector<ConstraintRow> rows;
   MatX J3(3, nv), H(nv, nv);
   VecX g(nv);
-  for (int L = levels - 1; L >= 0; --L) {
+  const int finest = std::min(std::max(finest_, 0), levels - 1);
+  for (int L = levels - 1; L >= finest; --L) {
     const ImageLevel& Is = src.levels[L];
     const ImageLevel& Id = dst.levels[L];
     const Camera cs = level_camera(cam_src, Is.scale), cd = level_camera(cam_dst, Id.scale);
@@ -167,7 +168,7 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
     VecX delta_best;
     MatX H_best;
     VecX g_best;
-    const int iters = std::max(1, s_.iterations);
+    const int iters = std::max(1, iters_ > 0 ? iters_ : s_.iterations);
     for (int it = 0; it <= iters; ++it) {
       forward_kinematics(model_, data_cur_, cur);
       for (int i = 0; i < n; ++i) {
@@ -227,7 +228,7 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
       gradient_rows(cd, model_, data_cur_, seg_.head(n), pw_.topRows(n), ex_.head(n), ey_.head(n), A);
       H.noalias() = A.transpose() * w_.head(n).asDiagonal() * A;
       g.noalias() = -(A.transpose() * (w_.head(n).cwiseProduct(r_.head(n))));
-      if (L == 0) out.H = H;
+      if (L == finest) out.H = H;
       const double mean_diag = std::max(H.trace() / nv, 1e-9);
       double mean_wg2 = 0, sw = 0;
       for (int i = 0; i < n; ++i) {
@@ -383,7 +384,7 @@ TrackResult track(const TrackInput& in, const TrackSettings& settings, const Pro
     }
     if (!st.error.empty() && res.error.empty()) {
       res.error = st.error;
-      res.status = TrackStatus::Diverged;
+      res.status = st.read_error ? TrackStatus::Failed : TrackStatus::Diverged;
     }
     if (st.cancelled) cancelled = true;
   };
@@ -478,6 +479,7 @@ Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracke
     } catch (const std::exception& e) {
       st.failed_frame = g;
       st.error = e.what();
+      st.read_error = true;
       break;
     }
     // Divergence: NaN, residual explosion, a jump no body makes in one frame.

@@ -19,6 +19,7 @@ struct Stretch {
   std::vector<VecX> qdot;  // per frame: difference(previous pose, pose)
   int failed_frame = -1;   // frame where tracking diverged (poses stop before it)
   std::string error;
+  bool read_error = false; // the failure was a frame that could not be read, not divergence
   bool cancelled = false;
 };
 

@@ -37,6 +37,8 @@ struct TrackSettings {
   // Full keyframe mode
   int full_iterations = 4;      // Gauss-Newton iterations over each interval
   int full_level = 0;           // finest level of the interval solve (coarser first)
+  int init_level = 1;           // its forward/backward starting passes stop at this level...
+  int init_iterations = 3;      // ...with this many iterations per level
   double smoothness = 2e-3;     // acceleration prior (x mean diag), keeps unobservable DOF calm
   double keyframe_weight = 0.0; // 0: keyframes hard (exact); > 0: weighted (x mean diag)
   // Paper keyframe mode: lambda of eq. 13 (x mean diag of the per-frame normal matrices)
@@ -133,11 +135,14 @@ class FrameTracker {
                          const Pose* prev, const std::vector<SceneConstraint>& cons,
                          const std::vector<JointTrack2D>& tracks);
   PointSampler& sampler() { return sampler_; }
+  // Cheaper passes (the full mode's starting tracks): stop at `finest_level`, `iterations` each.
+  void set_pass(int finest_level, int iterations) { finest_ = finest_level, iters_ = iterations; }
 
  private:
   const Model& model_;
   TrackSettings s_;
   PointSampler sampler_;
+  int finest_ = 0, iters_ = 0;
   Data data_src_, data_cur_, data_prev_, data_tmp_;
   // scratch, reused across frames: no per-point heap allocations in the loops
   Eigen::VectorXi seg_;
