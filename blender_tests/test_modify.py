@@ -23,10 +23,10 @@ def _load_walk():
 
 
 def _armature(name, motion, action_name):
-    """An armature whose bones have identity rest rotation (pointing +Y), so the BVH skeleton's
-    local rotations are its pose bones' rotation_quaternion directly; plus an action."""
+    """An armature built from the BVH skeleton, each bone pointing at its (first) child as an
+    artist's rig does, and an action playing `motion` on it (rebased onto the bones' rest)."""
     from reenact import ops_modify
-    from reenact.core.motion import forward_kinematics
+    from reenact.core.motion import forward_kinematics, rebase
 
     skel = motion.skeleton
     ident = np.tile([1.0, 0, 0, 0], (1, len(skel), 1))
@@ -40,7 +40,16 @@ def _armature(name, motion, action_name):
     for k, n in enumerate(skel.names):
         b = data.edit_bones.new(n)
         b.head = rest[0, k]
-        b.tail = rest[0, k] + np.array([0.0, 0.05, 0.0])
+        kids = skel.children(k)
+        if kids:
+            tip = rest[0, kids[0]]
+        else:
+            p = skel.parents[k]
+            d = rest[0, k] - rest[0, p] if p >= 0 else np.array([0.0, 0.0, 0.1])
+            tip = rest[0, k] + 0.5 * d
+        if np.linalg.norm(tip - rest[0, k]) < 1e-3:
+            tip = rest[0, k] + np.array([0.0, 0.0, 0.05])
+        b.tail = tip
         b.roll = 0.0
         if skel.parents[k] >= 0:
             b.parent = bones[skel.parents[k]]
@@ -48,8 +57,9 @@ def _armature(name, motion, action_name):
     bpy.ops.object.mode_set(mode='OBJECT')
     for pb in obj.pose.bones:
         pb.rotation_mode = 'QUATERNION'
+    played = rebase(motion, ops_modify.skeleton_from_armature(obj))
     src = bpy.data.actions.new(action_name + ".tmp")
-    act = ops_modify.write_action(obj, src, motion, "x")
+    act = ops_modify.write_action(obj, src, played, "x")
     act.name = action_name
     bpy.data.actions.remove(src)
     act.pop("reenact_modified_from", None)
@@ -92,6 +102,7 @@ class Modify(unittest.TestCase):
 
         obj, act = _armature("walker", self.motion, "walk")
         back = ops_modify.motion_from_action(obj, act)
+        self.assertGreater(np.abs(back.skeleton.rest_rotations[1:, 1:]).max(), 0.1)  # real bone frames
         _, p0 = self.motion.fk()
         _, p1 = back.fk()
         self.assertLess(np.abs(p0 - p1).max(), 1e-5)
@@ -200,6 +211,8 @@ class Modify(unittest.TestCase):
         pitch = quat.from_axis_angle([1.0, 0.0, 0.0], -1.4)
         fall = motion_from_keyframes(m.skeleton, [(1, q0, r0), (16, q0, r0 + [0, -0.3, -0.25]),
                                                   (36, quat.mul(pitch[None], q0), r0 + [0, -0.8, -0.75])], fps=30)
+        from reenact.core.motion import rebase
+        fall = rebase(fall, ops_modify.skeleton_from_armature(obj))
         src = bpy.data.actions.new("tmp")
         fall_action = ops_modify.write_action(obj, src, fall, "x")
         fall_action.name = "fall"

@@ -490,7 +490,7 @@ class REENACT_PT_modify(bpy.types.Panel):
         col.operator(REENACT_OT_warp_motion.bl_idname, icon='MOD_SIMPLEDEFORM')
         col.operator(REENACT_OT_join_action.bl_idname, icon='ACTION_TWEAK')
         col.operator(REENACT_OT_potential_field.bl_idname, icon='FORCE_CHARGE')
-        col.operator(REENACT_OT_fix_foot_contact.bl_idname, icon='SNAP_FACE')
+        col.operator(REENACT_OT_fix_foot_contact.bl_idname, icon='CON_FLOOR')
         o = context.active_object
         if o is not None and o.animation_data and o.animation_data.action:
             a = o.animation_data.action

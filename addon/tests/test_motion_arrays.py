@@ -53,3 +53,27 @@ def test_find_legs_by_name(names, feet):
     assert np.allclose(rest_forward(skel), [0, -1, 0])
     with pytest.raises(ValueError, match="no left"):
         find_legs(Skeleton(["Hips", "Spine"], [-1, 0], np.zeros((2, 3))))
+
+
+def test_rebase_keeps_world_positions(shared_data):
+    from reenact.core.motion import Skeleton, rebase
+
+    from _modify_data import load_walk
+
+    m = load_walk(shared_data)
+    rng = np.random.default_rng(5)
+    rest = quat.normalize(rng.normal(size=(len(m.skeleton), 4)))
+    # same rest joint positions, other rest frames: offsets expressed in the new parent frames
+    ident = quat.identity((1, len(m.skeleton)))
+    _, pos = forward_kinematics(m.skeleton, ident, np.zeros((1, 3)))
+    world_rest = [rest[0]]
+    offsets = [np.zeros(3)]
+    for k in range(1, len(m.skeleton)):
+        p = m.skeleton.parents[k]
+        offsets.append(quat.rotate(quat.conj(world_rest[p]), pos[0, k] - pos[0, p]))
+        world_rest.append(rest[k])
+    local_rest = [rest[0]] + [quat.mul(quat.conj(world_rest[m.skeleton.parents[k]]), rest[k])
+                              for k in range(1, len(m.skeleton))]
+    other = Skeleton(m.skeleton.names, m.skeleton.parents, np.array(offsets), np.array(local_rest))
+    moved = rebase(m, other)
+    assert np.abs(moved.fk()[1] - m.fk()[1]).max() < 1e-9

@@ -321,3 +321,24 @@ def skeleton_from_model(model):
         offsets.append(t[:3, 3] if p >= 0 else np.zeros(3))
         rests.append(quat.from_matrix(t[:3, :3]))
     return Skeleton(names, parents, np.array(offsets), np.array(rests))
+
+
+def rebase(motion, skeleton):
+    """The same movement on `skeleton`: the same joints (names, parents, rest joint positions)
+    with other rest orientations (e.g. Blender bones pointing at their child instead of a BVH's
+    identity frames). World joint positions are unchanged."""
+    old = motion.skeleton
+    if list(skeleton.names) != list(old.names) or list(skeleton.parents) != list(old.parents):
+        raise ValueError("rebase needs the same segments in the same order")
+    n = len(old)
+    ident = quat.identity((1, n))
+    old_rest, old_pos = forward_kinematics(old, ident, np.zeros((1, 3)))
+    new_rest, new_pos = forward_kinematics(skeleton, ident, np.zeros((1, 3)))
+    if np.abs((old_pos - old_pos[:, :1]) - (new_pos - new_pos[:, :1])).max() > 1e-6:
+        raise ValueError("rebase needs the same rest joint positions")
+    # world_new = world_old * C with C = old_rest^-1 new_rest (constant per segment)
+    c = quat.mul(quat.conj(old_rest[0]), new_rest[0])
+    world_old, _ = motion.fk()
+    world_new = quat.mul(world_old, c[None])
+    rot = local_from_world(skeleton, world_new)
+    return motion.copy(skeleton=skeleton, rotations=rot)
