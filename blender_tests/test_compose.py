@@ -80,6 +80,23 @@ class Compose(unittest.TestCase):
             self.assertLess(max(steps), 0.12, f"{ch.name}: root jumps {max(steps):.3f} m")
         print(f"reenact: robot-model characters, largest root step over the shot: {worst * 100:.1f} cm")
 
+    def test_solids_mesh_follows_the_character(self):
+        scene = bpy.context.scene
+        for f in (1, 52, 90):
+            scene.frame_set(f)
+            dg = bpy.context.evaluated_depsgraph_get()
+            for ch in self.spec.characters:
+                arm = bpy.data.objects[ch.name]
+                solids = next(o for o in scene.objects if o.type == 'MESH'
+                              and any(m.type == 'ARMATURE' and m.object == arm for m in o.modifiers))
+                ev = solids.evaluated_get(dg)
+                me = ev.to_mesh()
+                centre = sum((ev.matrix_world @ v.co for v in me.vertices), Vector()) / len(me.vertices)
+                ev.to_mesh_clear()
+                heads = [arm.matrix_world @ pb.head for pb in arm.pose.bones]
+                bones = sum(heads, Vector()) / len(heads)
+                self.assertLess((centre - bones).xy.length, 0.15, f"{ch.name} solids at frame {f}")
+
     def test_scene_settings(self):
         scene = bpy.context.scene
         self.assertEqual(scene.camera.data.lens, 35)

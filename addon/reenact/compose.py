@@ -211,6 +211,13 @@ def _character(context, scene, ch):
     obj.location = ch.position
     obj.rotation_mode = 'XYZ'
     obj.rotation_euler = (0.0, 0.0, math.radians(ch.heading))
+    if ch.rig == "robot":
+        from . import ops_model
+
+        # The solids mesh follows the armature through its modifier only (not parented): it is
+        # rebuilt where the armature now stands (ops_model's Update Solids).
+        bpy.context.view_layer.update()
+        ops_model.build_solids_mesh(obj)
     return obj
 
 

@@ -6,8 +6,8 @@ interpenetration.
 A character is an armature whose pose bones carry their segment's solid as the robot model sets
 it (custom properties solid_type, solid_length, solid_radii_base, solid_radii_tip; see
 ops_model); a bone without them gets a capsule of radius DEFAULT_RADIUS_FRACTION of its length.
-A prop is any other visible mesh object not parented to an armature (so not a character's solids
-mesh); the floor (named `floor*` or marked `obj["reenact_floor"]`) is left out.
+A prop is any other visible mesh object not parented to or deformed by an armature (so not a
+character's solids mesh or skin); the floor (named `floor*` or marked `obj["reenact_floor"]`) is left out.
 """
 from dataclasses import dataclass
 
@@ -117,6 +117,13 @@ def _solid_of(pb):
     return {"type": "capsule", "length": pb.bone.length, "radii_base": (r, r), "radii_tip": (r, r)}
 
 
+def _is_body_mesh(obj):
+    """A character's own mesh (its solids display, a skinned body): parented to or deformed by
+    an armature."""
+    return bool((obj.parent and obj.parent.type == 'ARMATURE')
+                or any(m.type == 'ARMATURE' and m.object is not None for m in obj.modifiers))
+
+
 def _is_floor(obj):
     return obj.get("reenact_floor") or obj.name.lower().startswith("floor")
 
@@ -176,7 +183,7 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
         characters = [o for o in scene.objects if o.type == 'ARMATURE' and o.visible_get()]
     if props is None:
         props = [o for o in scene.objects if o.type == 'MESH' and o.visible_get() and not _is_floor(o)
-                 and not (o.parent and o.parent.type == 'ARMATURE')]
+                 and not _is_body_mesh(o)]
     frames = frames or range(scene.frame_start, scene.frame_end + 1, max(step, 1))
     bodies = [_Body(c) for c in characters]
     solid_distance = _native_distance() if use_native else None

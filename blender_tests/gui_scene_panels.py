@@ -1,0 +1,157 @@
+"""GUI test under Xvfb: the composed two_walkers shot in a camera view with the Reenact sidebar
+(Action Library listing the sample library, Schedule & Placement). The window is saved to
+out/tests/gui_scene_panels.png and out/screenshots/scene_panels.png (for the README), then
+checked: the library list holds the sample's actions and the sidebar is not blank."""
+import os
+import shutil
+import sys
+import unittest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _harness  # noqa: E402
+
+import bpy  # noqa: E402
+
+MODULE = "reenact_gui_scene_panels"  # the timer runs after Blender has reset __main__
+SHOT = os.path.join(_harness.OUT, "gui_scene_panels.png")
+README_COPY = os.path.join(_harness.ROOT, "out", "screenshots", "scene_panels.png")
+SAMPLE = os.path.join(_harness.ROOT, "sample_scenes", "two_walkers")
+STATE = {}
+
+
+def _setup():
+    from reenact import compose
+
+    bpy.context.preferences.view.show_splash = False
+    STATE["summary"] = compose.compose_file(os.path.join(SAMPLE, "scene.toml"))
+    scene = bpy.context.scene
+    scene.frame_set(52)
+    scene.reenact_library.path = os.path.join(SAMPLE, "actions.blend")
+    STATE["refresh"] = bpy.ops.reenact.library_refresh()
+    # No active object for the first redraw: the Item tab (C panels, not unregistrable) only
+    # shows with one, so the sidebar opens on the Reenact tab; _restore() selects the hero.
+    bpy.context.view_layer.objects.active = None
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    window = bpy.context.window_manager.windows[0]
+    area = max(window.screen.areas, key=lambda a: a.width * a.height)
+    area.type = 'VIEW_3D'
+    space = area.spaces.active
+    space.region_3d.view_perspective = 'CAMERA'
+    space.shading.type = 'SOLID'
+    space.show_region_ui = True
+    STATE["area"] = area
+    # Python cannot pick a sidebar tab: take the built-in 3D View sidebar panels away for one
+    # redraw so the Reenact tab becomes the active one, then put them back (as gui_clip_editor).
+    STATE["builtin"] = [c for c in bpy.types.Panel.__subclasses__()
+                        if getattr(c, "bl_space_type", "") == 'VIEW_3D'
+                        and getattr(c, "bl_region_type", "") == 'UI'
+                        and not c.__name__.startswith("REENACT_")
+                        and getattr(c, "is_registered", False)]
+    for c in reversed(_parents_first(STATE["builtin"])):
+        bpy.utils.unregister_class(c)
+    STATE["placeholder"] = type("REENACT_PT_gui_scene_placeholder", (bpy.types.Panel,), {
+        "bl_space_type": 'VIEW_3D', "bl_region_type": 'UI', "bl_category": "~",
+        "bl_label": "placeholder", "draw": lambda self, context: None})
+    bpy.utils.register_class(STATE["placeholder"])
+
+
+def _parents_first(panels):
+    by_id = {getattr(c, "bl_idname", c.__name__): c for c in panels}
+    out = []
+
+    def add(c):
+        parent = by_id.get(getattr(c, "bl_parent_id", ""))
+        if parent is not None and parent not in out:
+            add(parent)
+        if c not in out:
+            out.append(c)
+    for c in panels:
+        add(c)
+    return out
+
+
+def _restore():
+    hero = bpy.data.objects["hero"]
+    bpy.context.view_layer.objects.active = hero
+    hero.select_set(True)
+    bpy.context.scene.frame_set(52)
+    bpy.utils.unregister_class(STATE["placeholder"])
+    for c in _parents_first(STATE.get("builtin", [])):
+        try:
+            bpy.utils.register_class(c)
+        except (RuntimeError, ValueError):
+            pass
+    window = bpy.context.window_manager.windows[0]
+    area = STATE["area"]
+    region = next(r for r in area.regions if r.type == 'WINDOW')
+    with bpy.context.temp_override(window=window, area=area, region=region):
+        bpy.ops.view3d.view_center_camera()
+    area.tag_redraw()
+    bpy.app.timers.register(_shoot, first_interval=1.5)
+    return None
+
+
+def _shoot():
+    try:
+        os.makedirs(os.path.dirname(SHOT), exist_ok=True)
+        ui = next(r for r in STATE["area"].regions if r.type == 'UI')
+        STATE["ui_rect"] = (ui.x, ui.y, ui.width, ui.height)
+        bpy.ops.screen.screenshot(filepath=SHOT)
+        os.makedirs(os.path.dirname(README_COPY), exist_ok=True)
+        shutil.copyfile(SHOT, README_COPY)
+    except Exception as exc:  # noqa: BLE001 - reported by the test
+        STATE["error"] = repr(exc)
+    _run_checks()
+    return None
+
+
+class ScenePanelsScreenshot(unittest.TestCase):
+    def test_scene_and_library(self):
+        self.assertEqual(STATE["summary"]["characters"], {"hero": 4, "monster": 4})
+        self.assertEqual(STATE.get("refresh"), {'FINISHED'})
+        self.assertEqual(sorted(i.name for i in bpy.context.scene.reenact_library.items),
+                         ["hit", "stand", "turn", "walk"])
+
+    def test_sidebar_not_blank(self):
+        self.assertNotIn("error", STATE, STATE.get("error"))
+        img = bpy.data.images.load(SHOT)
+        w, h = img.size
+        px = img.pixels[:]
+        x0, y0, rw, rh = STATE["ui_rect"]
+        values = []
+        for y in range(max(0, y0 + 10), min(h, y0 + rh - 10), 3):
+            for x in range(max(0, x0 + 5), min(w, x0 + rw - 5), 3):
+                i = 4 * (y * w + x)
+                values.append(px[i] + px[i + 1] + px[i + 2])
+        self.assertGreater(len(values), 100)
+        mean = sum(values) / len(values)
+        var = sum((v - mean) ** 2 for v in values) / len(values)
+        print(f"reenact: screenshot {w}x{h}, sidebar {rw}x{rh} px, pixel variance {var:.4f}")
+        self.assertGreater(var, 1e-3, "the Reenact sidebar looks blank")
+
+
+def _run_checks():
+    try:
+        _harness.run(MODULE)
+    except SystemExit as exc:
+        STATE["exit"] = exc.code
+    sys.stdout.flush()
+    if STATE.get("exit"):
+        os._exit(int(STATE["exit"]))
+    bpy.ops.wm.quit_blender()
+
+
+if __name__ == "__main__":
+    import types
+
+    sys.modules[MODULE] = types.ModuleType(MODULE)
+    sys.modules[MODULE].ScenePanelsScreenshot = ScenePanelsScreenshot
+    try:
+        _setup()
+    except Exception as exc:  # noqa: BLE001
+        import traceback
+
+        traceback.print_exc()
+        STATE["error"] = repr(exc)
+    bpy.app.timers.register(_restore, first_interval=1.0)
