@@ -99,11 +99,16 @@ int segment_arg(const Model& m, const py::object& seg, const char* name) {
     if (k < 0) throw py::value_error(std::string("argument '") + name + "': no segment named '" + s + "'");
     return k;
   }
-  const int k = seg.cast<int>();
-  if (k < 0 || k >= static_cast<int>(m.size()))
+  long long k = -1;
+  try {
+    k = seg.cast<long long>();
+  } catch (const py::cast_error&) {
+    throw py::value_error(std::string("argument '") + name + "' must be a segment name or index");
+  }
+  if (k < 0 || k >= static_cast<long long>(m.size()))
     throw py::value_error(std::string("argument '") + name + "': segment index " + std::to_string(k) +
                           " out of range 0.." + std::to_string(m.size() - 1));
-  return k;
+  return static_cast<int>(k);
 }
 
 Eigen::VectorXi segments_arg(const Model& m, const py::handle& obj, py::ssize_t n, const char* name) {
@@ -158,7 +163,12 @@ Solid solid_from_dict(const py::dict& d) {
   else if (t == "capsule") s.type = SolidType::Capsule;
   else throw py::value_error("solid type must be tapered_cylinder, ellipsoid or capsule, got '" + t + "'");
   if (!d.contains("length")) throw py::value_error("solid needs 'length'");
-  s.length = d["length"].cast<double>();
+  try {
+    s.length = d["length"].cast<double>();
+  } catch (const py::cast_error&) {
+    throw py::value_error("solid 'length' must be a number");
+  }
+  if (!std::isfinite(s.length)) throw py::value_error("solid 'length' must be finite");
   if (d.contains("radii_base")) {
     Array a = checked(d["radii_base"], "radii_base", {2}, "(2,)");
     s.radii_base = Eigen::Vector2d(a.at(0), a.at(1));
@@ -195,6 +205,23 @@ void set_pose_rotations(Pose& p, const py::handle& obj) {
     q[k] = Quat(v.coeffs() / n);
   }
   p.rotations = std::move(q);
+}
+
+// Attribute writes go through Camera::validate too, so a camera never holds NaN or a zero size.
+template <typename T>
+void set_camera_field(Camera& c, T Camera::*field, T value) {
+  Camera trial = c;
+  trial.*field = value;
+  try {
+    trial.validate();
+  } catch (const std::invalid_argument& e) {
+    throw py::value_error(e.what());
+  }
+  c = trial;
+}
+
+void check_finite(double v, const char* name) {
+  if (!std::isfinite(v)) throw py::value_error(std::string("argument '") + name + "' must be finite");
 }
 
 Data evaluated(const Model& m, const Pose& p, const char* name = "pose") {
@@ -245,6 +272,13 @@ void wrap_visibility(py::module_& m) {
         [](const Model& mo, const Pose& p, const Camera& c, double ppp, double depth_tolerance, int silhouette_margin,
            double depth_jump, double grazing_cos, bool drop_silhouette) {
           if (!(ppp > 0)) throw py::value_error("argument 'points_per_pixel' must be > 0");
+          if (!(depth_tolerance >= 0) || !std::isfinite(depth_tolerance))
+            throw py::value_error("argument 'depth_tolerance' must be finite and >= 0");
+          if (!(depth_jump >= 0) || !std::isfinite(depth_jump))
+            throw py::value_error("argument 'depth_jump' must be finite and >= 0");
+          check_finite(grazing_cos, "grazing_cos");
+          if (silhouette_margin < 0 || silhouette_margin > 64)
+            throw py::value_error("argument 'silhouette_margin' must be 0..64 pixels");
           const Data d = evaluated(mo, p);
           std::vector<SurfaceSample> samples;
           sample_surface(mo, d, c, ppp, samples);
@@ -552,7 +586,7 @@ void wrap_body(py::module_& m) {
                       [](py::tuple t) {
                         Pose p;
                         set_pose_rotations(p, t[0]);
-                        p.root_translation = t[1].cast<Vec3>();
+                        p.root_translation = vec3_arg(t[1], "root_translation");
                         return p;
                       }));
 
@@ -599,6 +633,7 @@ void wrap_body(py::module_& m) {
   m.def("integrate",
         [](const Model& mo, const Pose& p, const py::handle& qdot, double dt) {
           check_pose_arg(mo, p, "pose");
+          check_finite(dt, "dt");
           return integrate(mo, p, qdot_arg(mo, qdot, "qdot"), dt);
         },
         py::arg("model"), py::arg("pose"), py::arg("qdot"), py::arg("dt") = 1.0,
@@ -640,11 +675,11 @@ void wrap_body(py::module_& m) {
            }),
            py::arg("f"), py::arg("cx"), py::arg("cy"), py::arg("width"), py::arg("height"),
            py::arg("cam_from_world") = py::none())
-      .def_readwrite("f", &Camera::f)
-      .def_readwrite("cx", &Camera::cx)
-      .def_readwrite("cy", &Camera::cy)
-      .def_readwrite("width", &Camera::width)
-      .def_readwrite("height", &Camera::height)
+      .def_property("f", [](const Camera& c) { return c.f; }, [](Camera& c, double v) { set_camera_field(c, &Camera::f, v); })
+      .def_property("cx", [](const Camera& c) { return c.cx; }, [](Camera& c, double v) { set_camera_field(c, &Camera::cx, v); })
+      .def_property("cy", [](const Camera& c) { return c.cy; }, [](Camera& c, double v) { set_camera_field(c, &Camera::cy, v); })
+      .def_property("width", [](const Camera& c) { return c.width; }, [](Camera& c, int v) { set_camera_field(c, &Camera::width, v); })
+      .def_property("height", [](const Camera& c) { return c.height; }, [](Camera& c, int v) { set_camera_field(c, &Camera::height, v); })
       .def_property(
           "cam_from_world", [](const Camera& c) { return to_mat4(c.cam_from_world); },
           [](Camera& c, const py::handle& v) { c.cam_from_world = iso_arg(v, "cam_from_world"); })

@@ -12,6 +12,7 @@ namespace {
 
 constexpr double kNear = 1e-3;  // metres: triangles closer than this to the camera are skipped
 constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr double kMaxSamplesPerSolid = 200000.0;  // ~11 MB of samples per segment at most
 
 double ellipse_perimeter(double a, double b) {  // Ramanujan's first approximation
   return M_PI * (3.0 * (a + b) - std::sqrt((3.0 * a + b) * (a + 3.0 * b)));
@@ -53,6 +54,13 @@ void sample_solid(const Solid& solid, int segment, double spacing, std::vector<S
   if (!(spacing > 0.0)) throw std::invalid_argument("sample_solid: spacing must be > 0");
   const double L = solid.length;
   if (!(L > 0.0)) return;
+  // Bound the samples per solid: a body against the lens, a huge points_per_pixel or a huge
+  // solid must cost a bounded amount of memory and time, never hang the caller.
+  const double r_max = std::max({solid.radii_base.x(), solid.radii_base.y(), solid.radii_tip.x(),
+                                 solid.radii_tip.y(), 1e-6});
+  const double area_bound = 2.0 * M_PI * r_max * (L + 2.0 * r_max);  // >= every solid type's area
+  if (!std::isfinite(area_bound)) throw std::invalid_argument("sample_solid: solid size is not finite");
+  spacing = std::max(spacing, std::sqrt(area_bound / kMaxSamplesPerSolid));
   switch (solid.type) {
     case SolidType::TaperedCylinder: {
       const double a0 = std::max(solid.radii_base.x(), 1e-6), b0 = std::max(solid.radii_base.y(), 1e-6);
@@ -127,7 +135,10 @@ void sample_surface(const Model& model, const Data& data, const Camera& camera, 
     const Vec3 centre = camera.cam_from_world * (data.world_from_segment[k] * Vec3(0, 0.5 * s.length, 0));
     if (centre.z() <= kNear) continue;  // behind the camera: nothing to see
     // One pixel spans z / f metres at depth z; never finer than 0.1 mm.
-    const double spacing = std::max(centre.z() / (camera.f * root_density), 1e-4);
+    // Quantised to steps of 2^(1/4) (density within +-9% of the request) so that the same
+    // points come back from frame to frame while the segment's depth changes a little.
+    const double exact = std::max(centre.z() / (camera.f * root_density), 1e-4);
+    const double spacing = std::exp2(std::round(4.0 * std::log2(exact)) / 4.0);
     sample_solid(s, static_cast<int>(k), spacing, out);
   }
 }
