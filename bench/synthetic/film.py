@@ -139,6 +139,66 @@ def part_colour(name):
     return c
 
 
+def value_noise(rng, size, cells, octaves=3):
+    """Smooth random texture in [0, 1] (bilinear value noise, a few octaves), tileable."""
+    out = np.zeros((size, size))
+    amp, total = 1.0, 0.0
+    for o in range(octaves):
+        c = cells * 2 ** o
+        g = rng.random((c, c))
+        x = np.arange(size) * c / size
+        i0 = np.floor(x).astype(int) % c
+        i1 = (i0 + 1) % c
+        t = x - np.floor(x)
+        t = t * t * (3 - 2 * t)
+        rows = g[i0] * (1 - t)[:, None] + g[i1] * t[:, None]
+        out += amp * (rows[:, i0] * (1 - t)[None] + rows[:, i1] * t[None])
+        total += amp
+        amp *= 0.5
+    return out / total
+
+
+def texture_image(name, rgb):
+    """A packed float image from an (H, W, 3) array in [0, 1] (row 0 = top)."""
+    h, w = rgb.shape[:2]
+    img = bpy.data.images.new(name, w, h, alpha=False, float_buffer=False)
+    rgba = np.concatenate([rgb[::-1], np.ones((h, w, 1))], axis=2).astype(np.float32)
+    img.pixels.foreach_set(rgba.reshape(-1))
+    img.pack()
+    return img
+
+
+def clothes_texture(size=1024, seed=1):
+    """Checker x stripes x noise, baked into an image: image lookups cost Cycles far less than
+    procedural noise (the texture gives the tracker its gradients)."""
+    rng = np.random.default_rng(seed)
+    v, u = np.mgrid[0:size, 0:size] / size
+    checker = np.where((np.floor(u * 60) + np.floor(v * 60)) % 2 == 0, 1.0, 0.4)
+    n = value_noise(rng, size, 8)
+    stripes = 0.65 + 0.35 * np.sin(2 * np.pi * (25 * (u + 0.6 * v) + 2.0 * n))
+    fine = value_noise(rng, size, 64, 2)
+    g = checker * stripes * (0.7 + 0.6 * fine)
+    return np.repeat(np.clip(g, 0, 1)[..., None], 3, axis=2)
+
+
+def tile_texture(colours, seed, size=512):
+    """2 x 2 checker tile with noise for the floor and wall (repeated by the mapping)."""
+    rng = np.random.default_rng(seed)
+    v, u = np.mgrid[0:size, 0:size] / size
+    sel = ((np.floor(u * 2) + np.floor(v * 2)) % 2 == 0)[..., None]
+    rgb = np.where(sel, np.array(colours[0]), np.array(colours[1]))
+    n = value_noise(rng, size, 16, 4)[..., None]
+    return np.clip(rgb * (0.55 + 0.9 * n), 0, 1)
+
+
+def diffuse_shader(nt):
+    """A plain diffuse BSDF wired to the output (cheaper than Principled; matte cloth)."""
+    nt.nodes.remove(nt.nodes["Principled BSDF"])
+    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    nt.links.new(bsdf.outputs["BSDF"], nt.nodes["Material Output"].inputs["Surface"])
+    return bsdf
+
+
 def body_material(obj, w, names):
     mesh = obj.data
     col = w @ np.array([part_colour(n) for n in names])
@@ -148,70 +208,43 @@ def body_material(obj, w, names):
     mat = bpy.data.materials.new("reenact_clothes")
     mat.use_nodes = True
     nt = mat.node_tree
-    bsdf = nt.nodes["Principled BSDF"]
-    bsdf.inputs["Roughness"].default_value = 0.8
+    bsdf = diffuse_shader(nt)
     at = nt.nodes.new("ShaderNodeAttribute")
     at.attribute_name = "part"
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = texture_image("clothes", clothes_texture())
+    tex.interpolation = "Linear"
     uv = nt.nodes.new("ShaderNodeTexCoord")
-    chk = nt.nodes.new("ShaderNodeTexChecker")
-    chk.inputs["Scale"].default_value = 60.0
-    chk.inputs["Color1"].default_value = (1, 1, 1, 1)
-    chk.inputs["Color2"].default_value = (0.35, 0.35, 0.35, 1)
-    wave = nt.nodes.new("ShaderNodeTexWave")
-    wave.inputs["Scale"].default_value = 25.0
-    wave.inputs["Distortion"].default_value = 2.0
-    noise = nt.nodes.new("ShaderNodeTexNoise")
-    noise.inputs["Scale"].default_value = 80.0
-    nt.links.new(uv.outputs["UV"], chk.inputs["Vector"])
-    nt.links.new(uv.outputs["UV"], wave.inputs["Vector"])
-    nt.links.new(uv.outputs["UV"], noise.inputs["Vector"])
-    m1 = nt.nodes.new("ShaderNodeMixRGB")
-    m1.blend_type = "MULTIPLY"
-    m1.inputs["Fac"].default_value = 1.0
-    nt.links.new(at.outputs["Color"], m1.inputs["Color1"])
-    nt.links.new(chk.outputs["Color"], m1.inputs["Color2"])
-    m2 = nt.nodes.new("ShaderNodeMixRGB")
-    m2.blend_type = "MULTIPLY"
-    m2.inputs["Fac"].default_value = 0.6
-    nt.links.new(m1.outputs["Color"], m2.inputs["Color1"])
-    nt.links.new(wave.outputs["Color"], m2.inputs["Color2"])
-    m3 = nt.nodes.new("ShaderNodeMixRGB")
-    m3.blend_type = "OVERLAY"
-    m3.inputs["Fac"].default_value = 0.4
-    nt.links.new(m2.outputs["Color"], m3.inputs["Color1"])
-    nt.links.new(noise.outputs["Color"], m3.inputs["Color2"])
-    nt.links.new(m3.outputs["Color"], bsdf.inputs["Base Color"])
+    nt.links.new(uv.outputs["UV"], tex.inputs["Vector"])
+    mix = nt.nodes.new("ShaderNodeMixRGB")
+    mix.blend_type = "MULTIPLY"
+    mix.inputs["Fac"].default_value = 1.0
+    nt.links.new(at.outputs["Color"], mix.inputs["Color1"])
+    nt.links.new(tex.outputs["Color"], mix.inputs["Color2"])
+    nt.links.new(mix.outputs["Color"], bsdf.inputs["Color"])
     mesh.materials.clear()
     mesh.materials.append(mat)
     for p in mesh.polygons:
         p.material_index = 0
 
 
-def textured_plane(name, size, location, rotation, scale, colours):
+def textured_plane(name, size, location, rotation, repeats, colours, seed):
     bpy.ops.mesh.primitive_plane_add(size=size, location=location, rotation=rotation)
     plane = bpy.context.active_object
     plane.name = name
     mat = bpy.data.materials.new(name + "_mat")
     mat.use_nodes = True
     nt = mat.node_tree
-    bsdf = nt.nodes["Principled BSDF"]
-    bsdf.inputs["Roughness"].default_value = 0.9
+    bsdf = diffuse_shader(nt)
     coord = nt.nodes.new("ShaderNodeTexCoord")
-    chk = nt.nodes.new("ShaderNodeTexChecker")
-    chk.inputs["Scale"].default_value = scale
-    chk.inputs["Color1"].default_value = colours[0] + (1,)
-    chk.inputs["Color2"].default_value = colours[1] + (1,)
-    noise = nt.nodes.new("ShaderNodeTexNoise")
-    noise.inputs["Scale"].default_value = scale * 4
-    noise.inputs["Detail"].default_value = 6.0
-    nt.links.new(coord.outputs["UV"], chk.inputs["Vector"])
-    nt.links.new(coord.outputs["UV"], noise.inputs["Vector"])
-    mix = nt.nodes.new("ShaderNodeMixRGB")
-    mix.blend_type = "OVERLAY"
-    mix.inputs["Fac"].default_value = 0.6
-    nt.links.new(chk.outputs["Color"], mix.inputs["Color1"])
-    nt.links.new(noise.outputs["Color"], mix.inputs["Color2"])
-    nt.links.new(mix.outputs["Color"], bsdf.inputs["Base Color"])
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (repeats, repeats, 1.0)
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = texture_image(name + "_tile", tile_texture(colours, seed))
+    tex.extension = "REPEAT"
+    nt.links.new(coord.outputs["UV"], mapping.inputs["Vector"])
+    nt.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
+    nt.links.new(tex.outputs["Color"], bsdf.inputs["Color"])
     plane.data.materials.append(mat)
     return plane
 
@@ -314,11 +347,11 @@ def main():
         p.use_smooth = True
 
     # floor, wall, lights, world
-    textured_plane("floor", 60.0, (0, 0, floor_z), (0, 0, 0), 60.0, ((0.45, 0.4, 0.33), (0.18, 0.16, 0.14)))
+    textured_plane("floor", 60.0, (0, 0, floor_z), (0, 0, 0), 30.0, ((0.45, 0.4, 0.33), (0.18, 0.16, 0.14)), 2)
     centre, normal = wall[0], wall[1]
     yaw = float(np.arctan2(normal[1], normal[0]))
-    textured_plane("wall", 40.0, tuple(centre), (np.pi / 2, 0, yaw - np.pi / 2), 48.0,
-                   ((0.22, 0.3, 0.38), (0.55, 0.52, 0.45)))
+    textured_plane("wall", 40.0, tuple(centre), (np.pi / 2, 0, yaw - np.pi / 2), 24.0,
+                   ((0.22, 0.3, 0.38), (0.55, 0.52, 0.45)), 3)
     sun = bpy.data.lights.new("sun", "SUN")
     sun.energy = 2.2
     sun.angle = 0.05

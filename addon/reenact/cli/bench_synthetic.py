@@ -363,13 +363,61 @@ def tracker_available():
         N = native.require()
     except Exception:  # noqa: BLE001 - absence is reported, not raised
         return None
-    return N if hasattr(N, "track") or hasattr(N, "Tracker") else None
+    return N if hasattr(N, "track") and hasattr(N, "Clip") else None
 
 
-def run_tracker(N, mode, clip, motion, cam, keyframes):
-    """Track `clip` with the native tracker in `mode`, keyframe poses from the truth. Returns
-    (rotations (n, K, 4), root (n, 3), seconds, info dict)."""
-    raise ReenactError("the tracker's Python API is not available yet (issue 4)")
+def native_model(N, rest):
+    names = list(rest)
+    return N.human_from_joints(names, np.array([rest[k] for k in names]))
+
+
+def native_camera(N, cam):
+    return N.Camera(cam["f"], cam["cx"], cam["cy"], cam["width"], cam["height"],
+                    np.asarray(cam["cam_from_world"], float))
+
+
+def run_tracker(N, mode, clip, motion, cam, keyframes, settings=None):
+    """Track `clip` with the native tracker (issue 4) in `mode` ('full' or 'paper'), given the
+    true poses at the keyframes. Returns (rotations (n, K, 4), root (n, 3), seconds, info).
+    The timing covers opening the clip, decoding and tracking (one thread), as track_fps asks."""
+    model = native_model(N, motion["rest"])
+    n = motion["rotations"].shape[0]
+    keys = {int(k): np.concatenate([motion["root"][k], motion["rotations"][k].reshape(-1)])
+            for k in keyframes}
+    s = {"mode": mode}
+    s.update(settings or {})
+    t0 = time.perf_counter()
+    c = N.Clip(clip)
+    res = N.track(model, c, native_camera(N, cam), keys, settings=s, first_frame=0, last_frame=n - 1)
+    secs = time.perf_counter() - t0
+    poses = np.asarray(res["poses"], float)
+    solved = np.asarray(res["solved"], bool)
+    first = int(res["first_frame"])
+    K = motion["rotations"].shape[1]
+    R = np.empty((n, K, 4))
+    T = np.empty((n, 3))
+    last = None
+    unsolved = 0
+    for i in range(n):
+        r = i - first
+        if 0 <= r < len(poses) and solved[r]:
+            last = poses[r]
+        elif last is None:  # nothing solved yet: hold the first keyframe's truth
+            last = keys[min(keys)]
+            unsolved += 1
+        else:
+            unsolved += 1
+        T[i] = last[:3]
+        R[i] = last[3:].reshape(K, 4)
+    pts = np.asarray(res["points"], float)
+    tracked = [i for i in range(len(pts)) if solved[i] and (i + first) not in keys]
+    info = dict(track_fps=n / secs if secs > 0 else None, seconds=secs, status=res["status"],
+                error=res.get("error", ""), unsolved_frames=unsolved,
+                points_per_frame=float(np.mean(pts[tracked])) if tracked else None,
+                residual_median=float(np.nanmedian(np.asarray(res["residual"], float))))
+    if res["status"] not in ("ok",):
+        log(f"reenact: bench: tracker ({mode}) {res['status']}: {res.get('error', '')}")
+    return R, T, secs, info
 
 
 # --- truth on disk -------------------------------------------------------------------------------
@@ -442,8 +490,15 @@ def plot(path, series, keyframes, frames_dir, numbers, truth2d, est2d, title):
             for uv, col in ((truth2d, (0, 200, 0)), (est2d, (0, 0, 255))):
                 pa, pb = uv[a][i], uv[b][i]
                 cv2.line(fr, tuple(int(v) for v in pa), tuple(int(v) for v in pb), col, 2)
-        cv2.putText(fr, f"frame {i}", (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2)
-        tiles.append(cv2.resize(fr, (Wp // 4, int(fr.shape[0] * (Wp // 4) / fr.shape[1]))))
+        # crop around the actor (truth joints) so the skeletons can be compared
+        pts = np.array([truth2d[j][i] for j in truth2d])
+        c = 0.5 * (pts.min(0) + pts.max(0))
+        half = max(40.0, 0.75 * float(np.max(pts.max(0) - pts.min(0))))
+        x0c, y0c = int(max(0, c[0] - half)), int(max(0, c[1] - half))
+        x1c, y1c = int(min(fr.shape[1], c[0] + half)), int(min(fr.shape[0], c[1] + half))
+        crop = cv2.resize(fr[y0c:y1c, x0c:x1c], (Wp // 4, Wp // 4))
+        cv2.putText(crop, f"frame {i}", (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2)
+        tiles.append(crop)
     if tiles:
         strip = np.concatenate(tiles, axis=1)
         if strip.shape[1] < Wp:
@@ -518,6 +573,8 @@ def run_synthetic(args):
         interp_px_median=results["interp"]["px_median"], interp_px_p90=results["interp"]["px_p90"],
         interp_mpjpe_mm=results["interp"]["mpjpe_mm"],
         track_fps=track_info.get("full", {}).get("track_fps"), decode_fps=dec_fps,
+        decode_pyramid_fps=_pyramid_fps(N, clip) if N is not None else None,
+        tracker=track_info,
         points_per_frame=track_info.get("full", {}).get("points_per_frame"),
         dof=int(N.human_from_joints(list(motion["rest"]), np.array(list(motion["rest"].values()))).nv)
         if N is not None else _native_dof(motion),
@@ -545,6 +602,15 @@ def run_synthetic(args):
     return 0
 
 
+def _pyramid_fps(N, clip):
+    """Decoding plus the tracker's image pyramids and gradients (its own floor), one thread."""
+    t0 = time.perf_counter()
+    c = N.Clip(clip)
+    c.decode_all()
+    dt = time.perf_counter() - t0
+    return c.frame_count / dt if dt > 0 else None
+
+
 def _native_dof(motion):
     try:
         from .. import native
@@ -555,5 +621,69 @@ def _native_dof(motion):
         return None
 
 
+def scaled_camera(cam, s):
+    """The same camera for frames resized by s (pixel centres at integers)."""
+    c = dict(cam)
+    c.update(f=cam["f"] * s, cx=(cam["cx"] + 0.5) * s - 0.5, cy=(cam["cy"] + 0.5) * s - 0.5,
+             width=int(round(cam["width"] * s)), height=int(round(cam["height"] * s)))
+    return c
+
+
+def resized_clip(src_dir, n, size, out_dir):
+    import cv2
+    os.makedirs(out_dir, exist_ok=True)
+    avi = os.path.join(out_dir, "clip.avi")
+    if os.path.exists(avi):
+        return avi
+    tmp = avi + ".tmp.avi"
+    writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"MJPG"), 30.0, size)
+    for i in range(n):
+        img = cv2.imread(os.path.join(src_dir, f"{i:04d}.png"))
+        writer.write(cv2.resize(img, size, interpolation=cv2.INTER_AREA))
+    writer.release()
+    os.replace(tmp, avi)
+    return avi
+
+
 def run_speed(args):
-    raise ReenactError("'bench speed' needs the tracker's Python API (issue 4); not available yet")
+    """Frames per second of the `full` tracker against clip size and sample-point count, beside
+    decoding alone, on one synthetic film (rendered once at 640x480, resized)."""
+    from ..core import skeleton_map as SM
+    frames = _parse_frames(args.frames)
+    sizes = [_parse_resolution(x) for x in args.sizes.split(",")]
+    try:
+        points = [int(x) for x in args.points.split(",")]
+    except ValueError:
+        raise ReenactError(f"--points {args.points!r}: expected numbers, e.g. 250,500,1000") from None
+    motion = prepare_motion(args.bvh, None, None, frames)
+    J = motion["joints"]
+    n = motion["rotations"].shape[0]
+    cam = choose_camera(np.concatenate([J[k] for k in J]), 60.0, 10.0, None, 35.0, 640, 480)
+    frames_dir, key, _ = render_film(motion, cam, 4)
+    numbers = list(range(motion["start"], motion["stop"]))
+    base = os.path.join(CACHE, key, f"clean-0-{motion['start']}-{motion['stop']}")
+    apply_look(frames_dir, numbers, "clean", 0, base, motion["fps"])
+    keyframes = keyframe_list(n, 30)
+    N = tracker_available()
+    rows = []
+    for (w, h) in sizes:
+        s = w / 640.0
+        clip = resized_clip(base, n, (w, h), os.path.join(CACHE, key, f"speed-{w}x{h}-{motion['start']}-{motion['stop']}"))
+        dec, _ = decode_fps(clip)
+        row = dict(width=w, height=h, decode_fps=dec, track={})
+        if N is not None:
+            c = scaled_camera(cam, s)
+            for pts in points:
+                _, _, secs, info = run_tracker(N, "full", clip, motion, c, keyframes, {"max_points": pts})
+                row["track"][str(pts)] = dict(track_fps=info.get("track_fps"),
+                                             points_per_frame=info.get("points_per_frame"))
+        rows.append(row)
+        track_txt = "  ".join(f"{p}pts {v['track_fps']:.1f} fps" for p, v in row["track"].items()) or "tracker n/a"
+        print(f"{w}x{h}: decode {dec:.0f} fps   {track_txt}")
+    out = dict(bvh=os.path.abspath(args.bvh), frames=n, keyframes=keyframes, rows=rows,
+               dof=_native_dof(motion), threads=1)
+    if args.json_out:
+        _write_json(os.path.abspath(args.json_out), out)
+    if N is None:
+        log("reenact: bench: the tracker's Python API is not available yet: decoding only")
+    return 0
