@@ -111,7 +111,7 @@ def run(args):
         "blend": os.path.join(D.WORK, f"monster_and_heroine_{tag}.blend"),
         "characters": {
             "monster": {"height": MONSTER_HEIGHT, "library": os.path.join(lib, "monster.blend"),
-                        "look": {"color": [0.08, 0.22, 0.07], "bulk": 1.45, "roughness": 0.45, "noise": 0.35,
+                        "look": {"color": [0.04, 0.14, 0.04], "bulk": 1.45, "roughness": 0.45, "noise": 0.35,
                                  "segments": {"head": 1.15, "hand.L": 1.3, "hand.R": 1.3}},
                         "actions": {
                             "walk": _action(monster_walk, walk_res, "tracked from vtest.avi", ("tracked", "walk"),
@@ -137,6 +137,7 @@ def run(args):
             {"op": "feet", "character": "monster"},
             {"op": "feet", "character": "heroine"},
         ],
+        "stage": {"sky": [0.55, 0.63, 0.75], "sky_strength": 0.45, "floor": [0.26, 0.26, 0.24]},
         "render": dict(settings, out=os.path.join(D.WORK, f"frames_{tag}")),
         "interference_step": 3 if args.quick else 1,
     }

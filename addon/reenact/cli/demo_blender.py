@@ -82,7 +82,9 @@ def apply_look(obj, look):
         so["radii_tip"] = [r * k for r in so["radii_tip"]]
     ops_model._store_desc(obj, desc)
     ops_model._set_solid_props(obj, desc)
+    bpy.context.view_layer.update()  # the armature's placement, before the mesh copies it
     mesh = ops_model.build_solids_mesh(obj, desc)
+    mesh.matrix_world = obj.matrix_world.copy()  # deformed in the armature's space
     mat = _material(f"{obj.name} body", look["color"], look.get("roughness", 0.6),
                     look.get("metallic", 0.0), look.get("noise", 0.15))
     mesh.data.materials.clear()
@@ -91,6 +93,22 @@ def apply_look(obj, look):
     for poly in mesh.data.polygons:
         poly.use_smooth = True
     return mesh
+
+
+def set_stage(scene, stage):
+    """A light sky and a concrete-like floor: the film's set, so the actors read against it."""
+    world = scene.world or bpy.data.worlds.new("World")
+    scene.world = world
+    world.use_nodes = True
+    bg = world.node_tree.nodes.get("Background")
+    if bg is not None:
+        bg.inputs["Color"].default_value = (*stage.get("sky", (0.62, 0.7, 0.8)), 1.0)
+        bg.inputs["Strength"].default_value = float(stage.get("sky_strength", 0.8))
+    floor = next((o for o in scene.objects if o.get("reenact_floor")), None)
+    if floor is not None:
+        mat = _material("demo floor", stage.get("floor", (0.42, 0.42, 0.4)), 0.9, 0.0, 0.25)
+        floor.data.materials.clear()
+        floor.data.materials.append(mat)
 
 
 def bake_timeline(context, obj, frames):
@@ -161,6 +179,7 @@ def main():
     chars = {name: bpy.data.objects[name] for name in job["characters"]}
     for name, obj in chars.items():
         apply_look(obj, job["characters"][name]["look"])
+    set_stage(scene, job.get("stage", {}))
     t["compose"] = time.monotonic() - t0
     t0 = time.monotonic()
     frames = list(range(scene.frame_start, scene.frame_end + 1))
@@ -213,7 +232,12 @@ def main():
              f"per second {report['distance']['per_second']}")
     t["modify"] = time.monotonic() - t0
     t0 = time.monotonic()
-    found = interference.check(scene, step=job.get("interference_step", 2))
+    # props: the set's meshes (not the floor, not a character's solids: those are bodies)
+    bodies = set(chars.values())
+    props = [o for o in scene.objects if o.type == 'MESH' and not o.get("reenact_floor")
+             and not any(m.type == 'ARMATURE' and m.object in bodies for m in o.modifiers)]
+    found = interference.check(scene, characters=list(bodies), props=props,
+                               step=job.get("interference_step", 2))
     report["interference"] = [r.describe() for r in found]
     scene["reenact_interference"] = report["interference"]
     for line in report["interference"] or ["none"]:

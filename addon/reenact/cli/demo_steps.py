@@ -157,6 +157,9 @@ def walk_shot(align_path, constraints_path):
         _say(f"vtest frame {m['frame']}: aligned from {len(m['joints'])} markers ({err:.2f} px)")
     shot["keyframes"] = keyframes
     shot["markers"] = []
+    crop = read_json(align_path, "alignment file").get("tracking_crop")
+    if crop:  # the actor is small in the frame: track on an enlarged crop around his path
+        shot["tracking_crop"] = {"rect": [int(v) for v in crop["rect"]], "scale": float(crop.get("scale", 1.0))}
     # straight walk along the keyframes' pelvis line
     a = np.asarray(keyframes[0]["root_translation"]); b = np.asarray(keyframes[-1]["root_translation"])
     d = (b - a)[:2] / max(1e-9, np.linalg.norm((b - a)[:2]))
@@ -189,21 +192,110 @@ def on_floor(model, N, shot, frame, pose):
 # -- tracking (cached) ---------------------------------------------------------------------------
 
 def tracker_ready():
-    from ..core import trackjob as TJ
     from .. import native
 
     try:
         N = native.require()
     except Exception:  # noqa: BLE001 - absence reported by the caller
         return False
-    return hasattr(TJ, "track") and (hasattr(N, "track") or hasattr(N, "Tracker"))
+    return hasattr(N, "track")
+
+
+def native_constraints(shot):
+    """Shot scene constraints (core/shot.py, frames 1-based) as the native tracker's rows
+    `normal . x = offset` on a point's position / velocity / acceleration (frames 0-based)."""
+    out = []
+    for i, c in enumerate(shot["constraints"]):
+        frames = (c["frames"][0] - 1, c["frames"][1] - 1)
+        base = {"name": f"{c['type']}{i}", "frames": frames, "weight": float(c.get("weight", 1.0))}
+        if c["type"] in ("floor_contact", "plane"):
+            n = np.asarray(c["plane"]["normal"], float)
+            out.append(dict(base, point=(c["segment"], tuple(c.get("point", (0, 0, 0)))), quantity="position",
+                            normal=tuple(n), offset=float(n @ np.asarray(c["plane"]["point"], float))))
+        elif c["type"] == "straight_walk":
+            d = np.asarray(c["direction"], float)
+            across = np.array([-d[1], d[0], 0.0])
+            across /= max(1e-9, np.linalg.norm(across))
+            out.append(dict(base, point=c["segment"], quantity="velocity", normal=tuple(across), offset=0.0))
+        elif c["type"] == "constant_speed":
+            d = np.asarray(c.get("direction", (0, -1, 0)), float)
+            out.append(dict(base, point=c["segment"], quantity="acceleration", normal=tuple(d / np.linalg.norm(d)),
+                            offset=0.0))
+    return out
+
+
+def native_track(shot, a, b, progress=None):
+    """The shot through the native tracker (`_native.track`, issue 4) between its keyframes with
+    its scene constraints; per-frame poses in the shot's 1-based frames."""
+    from ..core import trackjob as TJ
+
+    N = TJ._n()
+    model = TJ.native_model(shot["model"])
+    camera = dict(shot["camera"])
+    crop = shot.get("tracking_crop")
+    if crop:
+        (x0, y0, w, h), s = crop["rect"], crop["scale"]
+        clip = N.Clip(shot["clip"], crop=(x0, y0, w, h), scale=s)
+        size = camera.get("size") or [clip.width / s, clip.height / s]
+        cx, cy = camera.get("principal") or [size[0] / 2.0, size[1] / 2.0]
+        # the same camera in the crop's output pixels (pixel centres at integers)
+        camera.update(focal_px=camera["focal_px"] * s, size=[clip.width, clip.height],
+                      principal=[(cx - x0 + 0.5) * s - 0.5, (cy - y0 + 0.5) * s - 0.5])
+    else:
+        clip = N.Clip(shot["clip"])
+    if camera["cam_from_world_per_frame"]:
+        cams = [TJ.native_camera(camera, TJ.shot_cam(shot, f + 1)) for f in range(clip.frame_count)]
+    else:
+        cams = TJ.native_camera(camera, camera["cam_from_world"])
+    keys = {k["frame"] - 1: TJ.to_native_pose(model, k) for k in shot["keyframes"]}
+    settings = {"mode": shot["settings"]["mode"].lower()}
+    res = N.track(model, clip, cams, keys, scene_constraints=native_constraints(shot), settings=settings,
+                  first_frame=a - 1, last_frame=b - 1,
+                  progress=(lambda f, r: progress(f + 1, r)) if progress else None)
+    if res["status"] not in ("ok",):
+        _say(f"tracker status {res['status']}: {res.get('error', '')}")
+    segs = list(model.segment_names)
+    frames = []
+    for i, row in enumerate(np.asarray(res["poses"], float)):
+        if not res["solved"][i]:
+            continue
+        q = row[3:].reshape(-1, 4)
+        frames.append({"frame": int(res["first_frame"]) + i + 1, "root_translation": [float(x) for x in row[:3]],
+                       "rotations": {s: [float(x) for x in q[k]] for k, s in enumerate(segs)},
+                       "residual": float(res["residual"][i]), "points": int(res["points"][i]),
+                       "confidence": float(res["confidence"][i])})
+    if not frames:
+        raise ReenactError(f"tracking {shot['clip']}: no frame solved ({res['status']}: {res.get('error', '')})")
+    return fill_unsolved(frames, a, b), res["status"], res.get("error", "")
+
+
+def fill_unsolved(frames, a, b):
+    """Frames the tracker left unsolved (a diverged interval) slerped between the solved ones
+    around them (keyframes are always solved), marked `solved: False`, residual NaN."""
+    from ..core import quat as Q
+
+    have = {fr["frame"]: dict(fr, solved=True) for fr in frames}
+    known = sorted(have)
+    out = []
+    for f in range(a, b + 1):
+        if f in have:
+            out.append(have[f])
+            continue
+        lo = max([k for k in known if k < f], default=known[0])
+        hi = min([k for k in known if k > f], default=known[-1])
+        u = 0.0 if hi == lo else (f - lo) / (hi - lo)
+        A, B = have[lo], have[hi]
+        rots = {s: [float(x) for x in Q.slerp(np.asarray(A["rotations"][s]), np.asarray(B["rotations"][s]), u)]
+                for s in A["rotations"]}
+        root = (1 - u) * np.asarray(A["root_translation"]) + u * np.asarray(B["root_translation"])
+        out.append({"frame": f, "root_translation": [float(x) for x in root], "rotations": rots,
+                    "residual": float("nan"), "points": 0, "solved": False})
+    return out
 
 
 def track(name, shot, force_interpolate=False):
     """Per-frame poses of a shot: {"frames": [{frame, root_translation, rotations, residual,
     points}], "method", "seconds", "keyframes"}; cached by the shot's content and clip."""
-    from ..core import trackjob as TJ
-
     method = "tracker" if tracker_ready() and not force_interpolate else "interpolated"
     native_so = [os.path.join(ROOT, "addon", "reenact", f) for f in os.listdir(os.path.join(ROOT, "addon", "reenact"))
                  if f.startswith("_native")]
@@ -218,18 +310,27 @@ def track(name, shot, force_interpolate=False):
     a, b = shot["frame_range"]
     t0 = time.monotonic()
     if method == "tracker":
-        def progress(fraction, message, frames=None):
-            _say(f"track {name}: {message}")
+        last = [time.monotonic()]
+
+        def native_progress(frame, residual):
+            if time.monotonic() - last[0] > 5:
+                last[0] = time.monotonic()
+                _say(f"track {name}: frame {frame}, residual {residual:.4f}")
             return True
         try:
-            result = TJ.track(shot, (a, b), progress=progress)
-        except (ValueError, RuntimeError) as exc:
+            frames, status, error = native_track(shot, a, b, native_progress)
+        except (ValueError, RuntimeError, IndexError) as exc:
             raise ReenactError(f"tracking {name}: {exc}") from None
-        frames = [dict(fr) for fr in result["frames"]]
+        solved = sum(1 for fr in frames if fr.get("solved"))
+        if solved < len(frames):
+            _say(f"track {name}: {status} ({error}); {solved}/{len(frames)} frames tracked, "
+                 "the others interpolated between them")
     else:
         _say(f"track {name}: the tracker's Python API is not available: keyframes interpolated")
         frames = interpolate(shot, a, b)
+    solved = [fr["frame"] for fr in frames if fr.get("solved", method != "tracker")]
     out = {"name": name, "method": method, "frames": frames, "seconds": time.monotonic() - t0,
+           "solved_frames": solved,
            "keyframes": [k["frame"] for k in shot["keyframes"]], "fps": shot.get("fps", SCENE_FPS),
            "key": key}
     write_json(path, out)
@@ -418,7 +519,8 @@ def tracking_figure(shot, result, markers, out_png, picks=None):
         crop = img[y0:y0 + 2 * half, x0:x0 + 2 * half]
         crop = cv2.resize(crop, (240, 240), interpolation=cv2.INTER_CUBIC)
         res = frames[f].get("residual")
-        label = f"frame {f}" + (" (keyframe)" if f in result["keyframes"] else "")
+        label = f"frame {f}" + (" (keyframe)" if f in result["keyframes"] else
+                                "" if frames[f].get("solved", True) else " (interpolated)")
         cv2.putText(crop, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 2, cv2.LINE_AA)
         cv2.putText(crop, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
         tiles.append(crop)
@@ -436,15 +538,23 @@ def tracking_figure(shot, result, markers, out_png, picks=None):
     cv2.rectangle(plot, (x0, y0), (x1, y1), (0, 0, 0), 1)
     for k in result["keyframes"]:
         cv2.line(plot, (X(k), y0), (X(k), y1), (190, 190, 190), 1)
-    pts = [(X(f), Y(v)) for f, v in zip(range(a, b + 1), res) if np.isfinite(v)]
-    if len(pts) > 1:
-        cv2.polylines(plot, [np.array(pts, np.int32)], False, (200, 60, 20), 2)
+    run = []  # one polyline per stretch of tracked frames (interpolated ones have no residual)
+    for f, v in list(zip(range(a, b + 1), res)) + [(b + 1, float("nan"))]:
+        if np.isfinite(v):
+            run.append((X(f), Y(v)))
+            cv2.circle(plot, run[-1], 2, (200, 60, 20), -1)
+        elif run:
+            if len(run) > 1:
+                cv2.polylines(plot, [np.array(run, np.int32)], False, (200, 60, 20), 2)
+            run = []
     for t in np.linspace(0, ymax, 3):
         cv2.putText(plot, f"{t:.3g}", (5, Y(t) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
     title = (f"{os.path.basename(shot['clip'])}: tracked model over the footage (green = left side, "
              f"orange = right, magenta = the 2D markers); below: residual per frame ({result['method']})")
     cv2.putText(plot, title, (x0, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)
-    cv2.putText(plot, f"frame {a} .. {b}; grey lines = keyframes" +
+    solved = result.get("solved_frames")
+    tracked = f"; tracked {len(solved)}/{b - a + 1} frames" if solved is not None and result["method"] == "tracker" else ""
+    cv2.putText(plot, f"frame {a} .. {b}; grey lines = keyframes{tracked}" +
                 ("" if finite.size else "  (no residuals: keyframes interpolated, tracker not built)"),
                 (x0, Hp - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)
     img = np.concatenate([strip, plot], axis=0)
