@@ -320,15 +320,17 @@ def build_solids_mesh(obj, desc=None):
         mesh_obj = bpy.data.objects.new(name, mesh)
         for coll in obj.users_collection:
             coll.objects.link(mesh_obj)
-        mesh_obj.parent = obj
     else:
         old = mesh_obj.data
         mesh_obj.data = mesh
         if old.users == 0:
             bpy.data.meshes.remove(old)
         mesh_obj.vertex_groups.clear()
+    # Not parented: the Armature modifier alone carries it with the armature (parent plus
+    # modifier was not drawn by Blender 3.4's viewport here, though it rendered).
+    mesh_obj.parent = obj
     mesh_obj.matrix_parent_inverse.identity()
-    mesh_obj.matrix_local.identity()
+    mesh_obj.matrix_basis.identity()
     for bone, idx in groups:
         vg = mesh_obj.vertex_groups.new(name=bone)
         vg.add(list(idx), 1.0, 'REPLACE')
@@ -370,12 +372,13 @@ def _copy_settings_from_prefs(obj, context):
         p.tracker_mode, p.pyramid_levels, p.points_per_pixel, p.iterations
 
 
-def create_robot_armature(context, desc, name="Robot"):
+def create_robot_armature(context, desc, name="Robot", location=(0, 0, 0)):
     arm = bpy.data.armatures.new(name)
     arm.display_type = 'STICK'
     obj = bpy.data.objects.new(name, arm)
+    obj.location = location
     context.scene.collection.objects.link(obj)
-    obj.show_in_front = True
+    # not show_in_front: Blender 3.4 then hides the solids drawn at the same place
     view_layer = context.view_layer
     for o in view_layer.objects:
         o.select_set(False)
@@ -460,8 +463,7 @@ class REENACT_OT_add_robot_model(bpy.types.Operator):
         measurements = {k: getattr(self, k) for k in ("shoulder_width", "hip_width", "leg_length", "arm_length")
                         if getattr(self, k) > 0}
         desc = trackjob.standard_model(self.height, measurements)
-        obj = create_robot_armature(context, desc, self.name)
-        obj.location = context.scene.cursor.location
+        obj = create_robot_armature(context, desc, self.name, location=context.scene.cursor.location)
         obj.reenact.height = self.height
         clip = context.scene.active_clip
         if clip is not None:

@@ -352,7 +352,7 @@ class REENACT_OT_add_joint_marker(bpy.types.Operator):
         w, h = clip.size
         co = (0.5, 0.5) if xy is None else (min(max(xy[0] / w, 0.0), 1.0), min(max(1.0 - xy[1] / h, 0.0), 1.0))
         track = clip.tracking.tracks.get(self.joint) or clip.tracking.tracks.new(name=self.joint, frame=cf)
-        track.markers.insert(cf, co)
+        track.markers.insert_frame(cf, co=co)
         for t in clip.tracking.tracks:
             t.select = t == track
         clip.tracking.tracks.active = track
@@ -581,6 +581,24 @@ def shot_from_scene(context, obj, frame_range=None):
     return shotfmt.validate(shot, f"armature '{obj.name}'")
 
 
+def add_boundary_keyframes(obj, clip, shot, scene_range):
+    """Re-tracking a sub-range: where no keyframe sits at the range's ends, the poses already
+    tracked there hold them, so the new stretch joins the old motion without a jump."""
+    action = obj.animation_data.action if obj.animation_data else None
+    if action is None or not action.get("reenact_tracked"):
+        return
+    have = {k["frame"] for k in shot["keyframes"]}
+    samples = None
+    for f in scene_range:
+        vf = video_frame(clip, f)
+        if vf in have:
+            continue
+        samples = samples if samples is not None else ops_model.action_samples(obj, action)
+        if f in samples:
+            shot["keyframes"].append(dict(samples[f]["pose"], frame=vf))
+    shot["keyframes"].sort(key=lambda k: k["frame"])
+
+
 # -- writing the result ----------------------------------------------------------------------
 
 def write_action(context, obj, clip, result, shot, replace_range):
@@ -594,8 +612,9 @@ def write_action(context, obj, clip, result, shot, replace_range):
     new = {}
     for fr in result["frames"]:
         f = scene_frame(clip, fr["frame"])
+        res = fr.get("residual", 0.0)
         new[f] = {"pose": {"root_translation": fr["root_translation"], "rotations": fr["rotations"]},
-                  "residual": fr.get("residual", 0.0)}
+                  "residual": res if res == res else 0.0}  # NaN (keyframe rows) -> 0
     merged = posecurve.replace_range(previous, new, first, last)
     action = om.action_from_samples(obj, merged, name=f"{ACTION_PREFIX}_{obj.name}")
     residuals = [merged[f]["residual"] for f in sorted(merged)]
@@ -630,8 +649,9 @@ def save_to_library(context, action, meta):
 class _TrackRun:
     """The tracker on a worker thread; the modal operator polls it from a timer."""
 
-    def __init__(self, shot, video_range):
+    def __init__(self, shot, video_range, stop_after=0):
         self.shot = shot
+        self.stop_after = stop_after
         self.range = video_range
         self.cancel = threading.Event()
         self.progress = 0.0
@@ -652,7 +672,8 @@ class _TrackRun:
         from .core import trackjob
 
         try:
-            self.result = trackjob.track(self.shot, self.range, progress=self._progress)
+            self.result = trackjob.track(self.shot, self.range, progress=self._progress,
+                                         stop_after=self.stop_after)
         except Exception as exc:  # noqa: BLE001 - reported on the main thread
             self.error = exc
 
@@ -674,6 +695,10 @@ class REENACT_OT_track_actor(bpy.types.Operator):
         ('DISCARD', "Keep Nothing", "Esc leaves the animation as it was"),
         ('KEEP', "Keep Frames Done", "Esc keeps the frames tracked so far")], default='ACTOR')
 
+    stop_after_frames: IntProperty(
+        name="Stop After", default=0, min=0, options={'HIDDEN', 'SKIP_SAVE'},
+        description="Cancel after this many tracked frames, as Esc would (scripts and tests)")
+
     _run = None
     _timer = None
 
@@ -691,6 +716,7 @@ class REENACT_OT_track_actor(bpy.types.Operator):
         native.require()
         shot = shot_from_scene(context, obj, (first, last))
         clip = obj.reenact.clip or scene.active_clip
+        add_boundary_keyframes(obj, clip, shot, (first, last))
         return obj, clip, shot, (first, last)
 
     def execute(self, context):
@@ -712,10 +738,16 @@ class REENACT_OT_track_actor(bpy.types.Operator):
             return True
 
         try:
-            result = trackjob.track(shot, (video_frame(clip, rng[0]), video_frame(clip, rng[1])), progress=progress)
-        except (ValueError, RuntimeError, shotfmt.ShotError) as exc:
+            result = trackjob.track(shot, (video_frame(clip, rng[0]), video_frame(clip, rng[1])), progress=progress,
+                                    stop_after=self.stop_after_frames)
+        except (ValueError, RuntimeError, IndexError, shotfmt.ShotError) as exc:
             self.report({'ERROR'}, f"tracking failed: {str(exc).splitlines()[0]}")
             return {'CANCELLED'}
+        if result.get("cancelled"):
+            mode = obj.reenact.on_cancel if self.on_cancel == 'ACTOR' else self.on_cancel
+            if mode == 'DISCARD' or not result["frames"]:
+                self.report({'WARNING'}, "Track Actor cancelled; the animation is unchanged")
+                return {'CANCELLED'}
         return self._finish(context, obj, clip, shot, rng, result, time.monotonic() - t0)
 
     def invoke(self, context, event):
@@ -725,7 +757,7 @@ class REENACT_OT_track_actor(bpy.types.Operator):
             return _report_errors(self, lambda: (_ for _ in ()).throw(exc))
         self._obj_name, self._clip_name, self._shot, self._rng = obj.name, clip.name, shot, rng
         self._t0 = time.monotonic()
-        self._run = _TrackRun(shot, (video_frame(clip, rng[0]), video_frame(clip, rng[1])))
+        self._run = _TrackRun(shot, (video_frame(clip, rng[0]), video_frame(clip, rng[1])), self.stop_after_frames)
         state = context.window_manager.reenact_track
         state.running, state.progress, state.status = True, 0.0, "starting"
         self._run.thread.start()

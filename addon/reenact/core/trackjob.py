@@ -164,59 +164,187 @@ def project_joints(model, cam, pose_native):
 
 # -- alignment from 2D joint markers (seed Fig. 5) -------------------------------------------
 
-def align(model_desc, camera, cam_from_world, markers, init_pose, iterations=60):
-    """The 3D pose whose landmarks project onto 2D joint markers ({landmark: [x, y]} pixels):
-    Levenberg-Marquardt on the reprojection error from `init_pose`, bone lengths fixed, joint
-    limits enforced and a weak prior toward the initial pose resolving depth ambiguities.
-    Returns (pose dict, mean error in pixels)."""
+def align(model_desc, camera, cam_from_world, markers, init_pose):
+    """The 3D pose whose landmarks project onto 2D joint markers ({landmark: [x, y]} pixels),
+    by the native Levenberg-Marquardt (align_2d: bone lengths fixed, limits kept, a prior toward
+    the start pose). One view leaves depth flips open, so it starts from the armature's pose
+    (the artist's rough posing) and, when that does not fit, also from it turned about the
+    vertical in 60-degree steps. Returns (pose dict, RMS error in pixels)."""
     n = _n()
     model = native_model(model_desc)
     cam = native_camera(camera, cam_from_world)
     if len(markers) < MIN_ALIGN_MARKERS:
         raise ValueError(f"{len(markers)} joint markers; alignment needs at least {MIN_ALIGN_MARKERS}")
-    names = list(markers)
-    for name in names:
-        model.landmark(name)  # ValueError naming an unknown joint
-    lm = [model.landmark(name) for name in names]
-    target = np.asarray([markers[k] for k in names], float)
-    pose0 = n.clamp_to_limits(model, to_native_pose(model, init_pose))
-    prior = 0.5  # pixels per radian (per metre for the root) of departure from the start pose
+    unknown = [k for k in markers if k not in model.landmark_names]
+    if unknown:
+        raise ValueError(f"marker '{unknown[0]}' is not a joint of the robot model "
+                         f"(joints: {', '.join(model.landmark_names)})")
+    joints = {k: (float(v[0]), float(v[1])) for k, v in markers.items()}
+    start = n.clamp_to_limits(model, to_native_pose(model, init_pose))
+    best = None
+    for turn in range(6):
+        p0 = start.copy()
+        if turn:
+            from . import quat
 
-    def residual(p):
-        world = np.asarray(n.forward_kinematics(model, p))
-        pts = np.asarray([world[s][:3, :3] @ q + world[s][:3, 3] for s, q in lm])
-        px, depth = cam.project(pts)
-        r = (np.asarray(px) - target).ravel()
-        if np.any(np.asarray(depth) <= 0) or not np.all(np.isfinite(r)):
-            return None, pts
-        return np.concatenate([r, prior * n.difference(model, pose0, p)]), pts
+            half = math.pi / 6 * turn  # half of turn x 60 degrees
+            R0 = np.asarray(model.world_from_segment_rest(0))[:3, :3]
+            # a turn about the world vertical, in the root segment's rest frame
+            qz = quat.from_matrix(R0.T @ quat.to_matrix([math.cos(half), 0, 0, math.sin(half)]) @ R0)
+            rots = np.asarray(p0.rotations).copy()
+            rots[0] = quat.mul(qz, rots[0])
+            p0.rotations = rots
+        try:
+            out = n.align_2d(model, cam, p0, joints)
+        except ValueError as exc:
+            if "behind" in str(exc) or "front" in str(exc):
+                continue
+            raise
+        if best is None or out["rms_px"] < best["rms_px"]:
+            best = out
+        if best["rms_px"] < 2.0:
+            break  # the artist's own reading fits: keep it
+    if best is None:
+        raise ValueError("the armature is behind the camera at this frame: move it in front of the "
+                         "camera before aligning")
+    return from_native_pose(model, best["pose"]), float(best["rms_px"])
 
-    pose = pose0
-    r, pts = residual(pose)
-    if r is None:
-        raise ValueError("the armature is behind the camera at this frame: move it in front of "
-                         "the camera (or the camera) before aligning")
-    cost, mu = float(r @ r), 1e-3
-    for _ in range(iterations):
-        J = np.vstack([cam.pixel_jacobian(model, pose, s, p) for (s, _), p in zip(lm, pts)]
-                      + [prior * np.eye(model.nv)])
-        H = J.T @ J
-        g = J.T @ r
-        improved = False
-        for _ in range(8):
-            step = np.linalg.solve(H + mu * (np.diag(np.diag(H)) + 1e-6 * np.eye(model.nv)), -g)
-            cand = n.clamp_to_limits(model, n.integrate(model, pose, step))
-            rc, pc = residual(cand)
-            if rc is not None and float(rc @ rc) < cost:
-                pose, r, pts, cost = cand, rc, pc, float(rc @ rc)
-                mu = max(mu / 3.0, 1e-7)
-                improved = True
-                break
-            mu *= 4.0
-        if not improved or np.linalg.norm(step) < 1e-7:
-            break
-    err = np.linalg.norm(r[:2 * len(names)].reshape(-1, 2), axis=1)
-    return from_native_pose(model, pose), float(np.mean(err))
+
+# -- tracking --------------------------------------------------------------------------------
+
+def _horizontal(v):
+    v = np.array(v, float)
+    v[2] = 0.0
+    norm = np.linalg.norm(v)
+    return v / norm if norm > 1e-9 else np.array([0.0, -1.0, 0.0])
+
+
+def native_constraints(shot, keyframes):
+    """Shot scene constraints -> the native tracker's dicts (frames 0-based)."""
+    out = []
+    path = None
+    if len(keyframes) >= 2:
+        path = _horizontal(np.subtract(keyframes[-1]["root_translation"], keyframes[0]["root_translation"]))
+    for i, c in enumerate(shot["constraints"]):
+        frames = (c["frames"][0] - 1, c["frames"][1] - 1)
+        base = {"name": f"{c['type']}:{c['segment']}", "frames": frames, "weight": float(c["weight"])}
+        if c["type"] in ("floor_contact", "plane"):
+            n_ = np.asarray(c["plane"]["normal"], float)
+            base.update(point=(c["segment"], tuple(c.get("point", (0, 0, 0)))), quantity="position",
+                        normal=tuple(n_), offset=float(n_ @ np.asarray(c["plane"]["point"], float)))
+        elif c["type"] == "straight_walk":
+            d = _horizontal(c["direction"])
+            across = np.cross(np.array([0.0, 0.0, 1.0]), d)
+            base.update(point=c["segment"], quantity="velocity", normal=tuple(across), offset=0.0)
+        elif c["type"] == "constant_speed":
+            d = _horizontal(c["direction"]) if "direction" in c else (path if path is not None else None)
+            if d is None:
+                raise ValueError(f"constraints[{i}] constant_speed: needs a 'direction' or two keyframes "
+                                 "to tell the walking direction")
+            base.update(point=c["segment"], quantity="acceleration", normal=tuple(d), offset=0.0)
+        out.append(base)
+    return out
+
+
+def native_settings(settings):
+    n = _n()
+    s = n.default_track_settings()
+    s["mode"] = "paper" if settings["mode"] == "PAPER" else "full"
+    s["pyramid_levels"] = int(settings["pyramid_levels"])
+    s["iterations"] = int(settings["iterations"])
+    s["points_per_pixel"] = float(settings["points_per_pixel"])
+    return s
+
+
+def open_clip(path, levels=4):
+    import os
+
+    if not path:
+        raise ValueError("the shot names no clip (give --clip VIDEO)")
+    if not os.path.isfile(path):
+        raise ValueError(f"{path}: clip file not found")
+    clip = _n().Clip(path, levels=levels)
+    if clip.frame_count <= 0:
+        raise ValueError(f"{path}: the clip has no frames")
+    return clip
+
+
+def track(shot, video_range=None, progress=None, stop_after=0):
+    """Track a shot over video frames [first, last] (1-based, inclusive; default the shot's
+    frame_range or first keyframe .. clip end). `progress(fraction, message)` returns False to
+    cancel. Returns {"frames": [{frame, root_translation, rotations, residual, confidence,
+    joints_2d}], "cancelled", "status", "error", "keyframes" (as used)}."""
+    n = _n()
+    settings = native_settings(shot["settings"])
+    clip = open_clip(shot.get("clip"), levels=max(4, settings["pyramid_levels"]))
+    model = native_model(shot["model"])
+    keyframes = keyframes_with_markers(shot, describe_spec(shot["model"]), progress)
+    if not keyframes:
+        raise ValueError("the shot has no keyframe pose and no frame with enough joint markers")
+    first, last = video_range or shot.get("frame_range") or (keyframes[0]["frame"], clip.frame_count)
+    if first < 1 or last > clip.frame_count:
+        raise ValueError(f"{shot['clip']}: frames {first}-{last} are outside the clip's 1-{clip.frame_count}")
+    inside = [k for k in keyframes if first <= k["frame"] <= last]
+    if not inside:
+        raise ValueError(f"no keyframe inside frames {first}-{last} (keyframes at "
+                         f"{', '.join(str(k['frame']) for k in keyframes)}): align one first")
+    cam = shot["camera"]
+    if cam["cam_from_world_per_frame"]:
+        cameras = [native_camera(cam, shot_cam(shot, f + 1)) for f in range(clip.frame_count)]
+    else:
+        cameras = native_camera(cam, cam["cam_from_world"])
+    size = cam.get("size")
+    if size and (size[0] != clip.width or size[1] != clip.height):
+        raise ValueError(f"{shot['clip']}: the camera is for {size[0]}x{size[1]} pixels but the clip is "
+                         f"{clip.width}x{clip.height}")
+    joint_tracks = []
+    per_joint = {}
+    for m in shot["markers"]:
+        if first <= m["frame"] <= last:
+            for name, xy in m["joints"].items():
+                per_joint.setdefault(name, []).append((m["frame"] - 1, xy))
+    for name, obs in per_joint.items():
+        if name in model.landmark_names and len(obs) >= 1:
+            joint_tracks.append({"point": name, "frames": np.array([f for f, _ in obs], dtype=np.int32),
+                                 "pixels": np.array([xy for _, xy in obs], float)})
+    total = last - first + 1
+    seen = set()
+    calls = [0]
+
+    def on_frame(frame, residual):
+        calls[0] += 1
+        seen.add(frame)
+        if stop_after and calls[0] > stop_after:
+            return False
+        if progress is None:
+            return True
+        r = "" if residual != residual else f", residual {residual:.4f}"
+        return progress(min(1.0, len(seen) / total), f"frame {frame + 1}{r}") is not False
+
+    out = n.track(model, clip, cameras, {k["frame"] - 1: to_native_pose(model, k) for k in inside},
+                  scene_constraints=native_constraints(shot, inside) or None,
+                  joint_tracks=joint_tracks or None, settings=settings,
+                  first_frame=first - 1, last_frame=last - 1, progress=on_frame)
+    frames = []
+    poses = np.asarray(out["poses"], float)
+    names = model.segment_names
+    for i, row in enumerate(poses):
+        if not out["solved"][i]:
+            continue
+        p = n.Pose.from_array(row)
+        frames.append({"frame": int(out["first_frame"]) + i + 1,
+                       "root_translation": [float(x) for x in row[:3]],
+                       "rotations": {name: [float(x) for x in row[3 + 4 * k: 7 + 4 * k]] for k, name in enumerate(names)},
+                       "residual": float(out["residual"][i]), "confidence": float(out["confidence"][i]),
+                       "joints_2d": project_joints(model, cameras[int(out["first_frame"]) + i]
+                                                   if isinstance(cameras, list) else cameras, p)})
+    status = out["status"]
+    return {"frames": frames, "cancelled": status == "cancelled", "status": status,
+            "error": out.get("error") or None, "keyframes": [k["frame"] for k in keyframes]}
+
+
+def _mean_px(r, count):
+    return float(np.mean(np.linalg.norm(r[:2 * count].reshape(-1, 2), axis=1)))
 
 
 def keyframes_with_markers(shot, model_desc=None, progress=None):
