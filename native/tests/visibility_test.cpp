@@ -299,3 +299,25 @@ TEST(visibility, silhouette_marks_the_outline) {
   raster.render(m, d, cam);
   EXPECT_EQ(raster.label_at(x_old, static_cast<int>(std::lround(cam.cy))), -1);
 }
+
+TEST(visibility, samples_stay_put_for_small_depth_changes) {
+  const Model m = standard_human(1.75);
+  Data d(m);
+  forward_kinematics(m, d, Pose::rest(m));
+  std::vector<SurfaceSample> a, b;
+  sample_surface(m, d, look_at(Vec3(0, -4.0, 1.0), Vec3(0, 0, 1.0)), 0.5, a);
+  sample_surface(m, d, look_at(Vec3(0, -4.05, 1.0), Vec3(0, 0, 1.0)), 0.5, b);
+  // Per segment: identical sample sets unless its spacing crossed a quantisation step.
+  int identical = 0;
+  for (std::size_t k = 0; k < m.size(); ++k) {
+    std::vector<Vec3> pa, pb;
+    for (const auto& s : a)
+      if (s.segment == static_cast<int>(k)) pa.push_back(s.p_segment);
+    for (const auto& s : b)
+      if (s.segment == static_cast<int>(k)) pb.push_back(s.p_segment);
+    bool same = pa.size() == pb.size();
+    for (std::size_t i = 0; same && i < pa.size(); ++i) same = (pa[i] - pb[i]).norm() < 1e-12;
+    identical += same;
+  }
+  EXPECT_GE(identical, static_cast<int>(0.8 * m.size()));
+}

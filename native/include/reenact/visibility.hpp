@@ -28,7 +28,8 @@ void sample_solid(const Solid& solid, int segment, double spacing, std::vector<S
 
 // Points over all segments; each segment's spacing is chosen from its depth in `camera` so that a
 // surface facing the camera gets about `points_per_pixel` points per pixel of projected area
-// (spacing = z / (f sqrt(points_per_pixel))). Needs forward_kinematics on `data`. Replaces `out`.
+// (spacing = z / (f sqrt(points_per_pixel)), rounded to a power of 2^(1/4) so small depth changes
+// keep the same points). Needs forward_kinematics on `data`. Replaces `out`.
 void sample_surface(const Model& model, const Data& data, const Camera& camera, double points_per_pixel,
                     std::vector<SurfaceSample>& out);
 
