@@ -291,6 +291,7 @@ JointTrack2D joint_track_arg(const Model& m, const py::handle& obj, std::size_t 
   if (d.contains("weight")) t.weight = d["weight"].cast<double>();
   return t;
 }
+  if (!(t.weight >= 0) || !std::isfinite(t.weight)) throw py::value_error(who + "['weight'] must be finite and >= 0");
 
 ClipOptions clip_options(const py::handle& crop, double scale, int levels, int cache_frames) {
   ClipOptions o;
@@ -454,6 +455,9 @@ void wrap_track(py::module_& m) {
           }
           AlignSettings s;
           s.prior_weight = prior_weight;
+          if (!(prior_weight >= 0) || !std::isfinite(prior_weight))
+            throw py::value_error("argument 'prior_weight' must be finite and >= 0");
+          if (iterations < 1) throw py::value_error("argument 'iterations' must be >= 1");
           s.iterations = iterations;
           s.fix_root_translation = fix_root_translation;
           AlignResult r;
@@ -488,6 +492,9 @@ void wrap_track(py::module_& m) {
           if (last_frame < first_frame) throw py::value_error("last_frame < first_frame");
           std::vector<Pose> out;
           for (int f = first_frame; f <= last_frame; ++f) {
+          if (last_frame - first_frame >= 10000000)  // ~10^7 poses would fill the memory
+            throw py::value_error("frames " + std::to_string(first_frame) + ".." + std::to_string(last_frame) +
+                                  ": the range is too long");
             auto hi = keys.lower_bound(f);
             if (hi == keys.end()) out.push_back(std::prev(hi)->second);
             else if (hi->first == f || hi == keys.begin()) out.push_back(hi->second);

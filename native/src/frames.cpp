@@ -99,17 +99,23 @@ Clip::Clip(const std::string& path, const ClipOptions& options)
   source_width_ = first.cols;
   source_height_ = first.rows;
   cv::Rect crop = options_.crop;
-  if (crop.area() > 0) {
-    if (crop.x < 0 || crop.y < 0 || crop.x + crop.width > source_width_ ||
-        crop.y + crop.height > source_height_)
+  if (crop.width != 0 || crop.height != 0) {
+    // Written without x + width, which overflows for huge values.
+    if (crop.width <= 0 || crop.height <= 0 || crop.x < 0 || crop.y < 0 ||
+        crop.width > source_width_ - crop.x || crop.height > source_height_ - crop.y)
       throw std::invalid_argument(path + ": crop lies outside the " + std::to_string(source_width_) +
                                   "x" + std::to_string(source_height_) + " frame");
   } else {
     crop = cv::Rect(0, 0, source_width_, source_height_);
   }
   options_.crop = crop;
-  width_ = std::max(1, static_cast<int>(std::lround(crop.width * options_.scale)));
-  height_ = std::max(1, static_cast<int>(std::lround(crop.height * options_.scale)));
+  const double out_w = crop.width * options_.scale, out_h = crop.height * options_.scale;
+  if (out_w > 16384.0 || out_h > 16384.0 || out_w < 8.0 || out_h < 8.0)
+    throw std::invalid_argument(path + ": clip scale " + std::to_string(options_.scale) + " gives " +
+                                std::to_string(std::lround(out_w)) + "x" + std::to_string(std::lround(out_h)) +
+                                " pixels (expected 8..16384 a side)");
+  width_ = std::max(1, static_cast<int>(std::lround(out_w)));
+  height_ = std::max(1, static_cast<int>(std::lround(out_h)));
   options_.cache_frames = std::max<std::size_t>(options_.cache_frames, 2);
 }
 
