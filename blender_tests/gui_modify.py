@@ -56,8 +56,7 @@ def _setup():
                                and getattr(c, "bl_region_type", "") == 'UI'
                                and not c.__name__.startswith("REENACT_")
                                and getattr(c, "is_registered", False)]
-    import gui_clip_editor as gce
-    STATE["order"] = gce._parents_first(STATE["builtin_panels"])
+    STATE["order"] = _parents_first(STATE["builtin_panels"])
     for c in reversed(STATE["order"]):
         bpy.utils.unregister_class(c)
     STATE["placeholder"] = type("REENACT_PT_gui_modify_placeholder", (bpy.types.Panel,), {
@@ -67,6 +66,22 @@ def _setup():
     # the C-defined Item tab (Transform) shows only with an active object: none for the first
     # redraw, so Reenact becomes the sidebar's active tab
     bpy.context.view_layer.objects.active = None
+
+
+def _parents_first(panels):
+    """Panels ordered so that a sub-panel comes after its parent (for re-registering)."""
+    by_id = {getattr(c, "bl_idname", c.__name__): c for c in panels}
+    out = []
+
+    def add(c):
+        parent = by_id.get(getattr(c, "bl_parent_id", ""))
+        if parent is not None and parent not in out:
+            add(parent)
+        if c not in out:
+            out.append(c)
+    for c in panels:
+        add(c)
+    return out
 
 
 def _run_operator():

@@ -30,8 +30,9 @@ def test_sliding_walk_gets_planted_feet(shared_data, walk):
         allowed = np.maximum(0.98, _straightness(pos_in, slid.skeleton, leg)) + 1e-6
         assert np.all(_straightness(pos_out, slid.skeleton, leg) <= allowed)
     # no pop at the contact boundaries: per-frame joint acceleration stays bounded
-    assert after["boundary_accel"] <= 2.0 * before["max_accel"]
-    assert after["max_accel"] <= 2.0 * before["max_accel"]
+    assert after["boundary_accel"] <= 1.5 * before["max_accel"]
+    assert after["max_accel"] <= 1.5 * before["max_accel"]
+    assert after["p99_accel"] <= 1.25 * before["p99_accel"]
     # planted feet are where the phase said (on the floor, at the centroid)
     for ph in planted:
         k = legs[ph.leg].foot if ph.joint == "ankle" else legs[ph.leg].toe

@@ -7,7 +7,10 @@
    its contact height above the floor (so a floor at another height moves the feet with it).
 3. Per frame the ankle's target is the planted position (a toe contact places the ankle so
    that the toe lands, the foot keeping its tracked orientation); outside the phases the
-   correction fades out over `blend` frames with a smoothstep (no pop at the boundaries).
+   correction (plant - tracked ankle at the phase's end) fades out over `blend` frames with a
+   smoothstep (no pop at the boundaries: the foot leaves with its tracked velocity, which is
+   small there by the contact's definition). fade_mode="plant" instead pulls the foot toward
+   the plant (C1 at the release, but it holds the foot back and needs more hip drop).
 4. Where a leg could not reach its target without over-stretching, the hips are lowered by the
    least amount, dilated and smoothed in time so the drop is itself smooth.
 5. Analytic two-bone IK (law of cosines at the knee, then a swing of the thigh) puts each
@@ -254,12 +257,13 @@ def _straightness(world_pos, skeleton, leg):
 
 
 def fix_foot_contact(motion, phases=None, floor_height=None, tracked_floor=None, blend=None,
-                     max_stretch=0.98, legs=None, detect=None):
+                     max_stretch=0.98, legs=None, detect=None, fade_mode="offset"):
     """The motion with its planted feet held on the floor. Returns (new Motion, planted phases).
     phases: ContactPhase list (e.g. from scene constraints) or None to detect them (keyword
     arguments for detect_contacts in `detect`). blend: frames over which corrections fade
     (default a quarter of a second). max_stretch: the longest hip-ankle distance allowed, as a
-    fraction of the leg's length, before the hips are lowered."""
+    fraction of the leg's length, before the hips are lowered. fade_mode: "offset" or "plant"
+    (see the module's note 3)."""
     legs = legs or find_legs(motion.skeleton)
     skel = motion.skeleton
     fps = motion.fps
@@ -308,8 +312,12 @@ def fix_foot_contact(motion, phases=None, floor_height=None, tracked_floor=None,
             turned = quat.mul(quat.exp(turn[only_t]), f_rot[only_t])
             target[only_t] = toe_target[only_t] - quat.rotate(turned, toe_off)
         known = has_a | has_t
-        target[~known] = 0.0
-        ankle_off.append(_blend_targets(target, known, ankle, blend) - ankle)
+        off = np.where(known[:, None], target - ankle, 0.0)
+        if fade_mode == "plant":
+            target[~known] = 0.0
+            ankle_off.append(_blend_targets(target, known, ankle, blend) - ankle)
+        else:
+            ankle_off.append(_fade(off, known, blend))
         foot_turn.append(turn)
 
     # lower the hips where a leg would over-stretch
