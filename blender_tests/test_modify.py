@@ -228,6 +228,23 @@ class Modify(unittest.TestCase):
         with self.assertRaises(RuntimeError):
             bpy.ops.reenact.join_action(action="no such action", frame=100)
 
+    def test_fix_foot_contact_on_a_scheduled_character(self):
+        from reenact import schedule_nla
+        from reenact.core import schedule as sch
+        from reenact.core.foot_contact import inject_sliding
+
+        slid = inject_sliding(self.motion, speed_gain=1.10, wobble=0.02)
+        obj, act = _armature("walker", slid, "walk")
+        obj.animation_data.action = None
+        schedule_nla.build(obj, sch.parse_text("1 walk\n"), {"walk": act})
+        self._select(obj)
+        self.assertEqual(bpy.ops.reenact.fix_foot_contact(), {'FINISHED'})
+        new = obj.animation_data.action
+        self.assertTrue(new.name.endswith(".feet"), new.name)
+        self.assertTrue(new["reenact_modified_from"].startswith("walker.baked"))
+        self.assertLess(new["reenact_foot_slide_cm"][1], 1.0)
+        self.assertGreater(new["reenact_foot_slide_cm"][0], 3.0)
+
     def test_errors_are_reported_not_raised(self):
         data = bpy.data.armatures.new("empty")
         obj = bpy.data.objects.new("empty", data)

@@ -132,6 +132,15 @@ def _active_armature(context):
     if arm is None or arm.type != 'ARMATURE':
         raise ModifyError("select the character's armature first")
     if arm.animation_data is None or arm.animation_data.action is None:
+        # a character played by its schedule's NLA strips: bake them into one action first
+        from . import schedule_nla
+
+        if arm.animation_data is not None and any(
+                t.name.startswith(schedule_nla.TRACK_PREFIX) for t in arm.animation_data.nla_tracks):
+            try:
+                return arm, schedule_nla.bake(arm)
+            except schedule_nla.ScheduleBuildError as e:
+                raise ModifyError(str(e)) from None
         raise ModifyError(f"armature '{arm.name}' has no active action to modify")
     return arm, arm.animation_data.action
 
