@@ -22,7 +22,8 @@ def test_look_at_is_opencv_and_centres_the_target():
 def test_auto_distance_frames_every_point():
     pts = np.random.default_rng(1).uniform([-2, -1, 0], [2, 1, 1.8], (200, 3))
     cam = BS.choose_camera(pts, 30.0, 10.0, None, 35.0, 640, 480)
-    uv, z = BS.project(cam["cam_from_world"], cam["f"], cam["cx"], cam["cy"], pts)
+    assert cam["motion"] == "static"
+    uv, z = BS.project(cam["cam_from_world"][0], cam["f"], cam["cx"], cam["cy"], pts)
     assert z.min() > 0 and uv[:, 0].min() >= 0 and uv[:, 0].max() < 640
     assert uv[:, 1].min() >= 0 and uv[:, 1].max() < 480
 
@@ -51,7 +52,12 @@ def test_baseline_on_real_mocap(shared_data):
                           None, None, (0, 61))
     assert m["rotations"].shape == (61, 17, 4) and abs(m["fps"] - 30) < 1e-3
     J = m["joints"]
-    cam = BS.choose_camera(np.concatenate([J[k] for k in J]), 60, 10, None, 35, 640, 480)
+    cam = BS.choose_camera(np.stack([J[k] for k in J], axis=1), 60, 10, None, 35, 640, 480,
+                           "auto", m["root"], m["fps"])
+    assert cam["motion"] == "follow" and cam["cam_from_world"].shape == (61, 4, 4)
+    # a tracking shot keeps the walker near the middle of the image all the way
+    uv, _ = BS.project(cam["cam_from_world"], cam["f"], cam["cx"], cam["cy"], J["pelvis"])
+    assert np.abs(uv[:, 0] - 319.5).max() < 80
     ks = BS.keyframe_list(61, 30)
     R, T = BS.interpolate_keyframes(m["rotations"], m["root"], ks)
     Ji = BS.joints_from_pose(m["rest_model"], R, T)
@@ -60,3 +66,25 @@ def test_baseline_on_real_mocap(shared_data):
     assert e2[ks].max() < 1e-6                      # exact on keyframes
     s = BS.summary(e2, e3, ks)
     assert s["px_median"] > 1.0 and s["mpjpe_mm"] > 10  # a walk is not linear between keyframes
+
+
+def test_film_look_is_grey_grainy_seeded_and_decodable(tmp_path):
+    import cv2
+    src = tmp_path / "src"
+    src.mkdir()
+    rng = np.random.default_rng(0)
+    base = (rng.random((48, 64, 3)) * 255).astype(np.uint8)
+    for n in range(3, 8):
+        cv2.imwrite(str(src / f"{n:04d}.png"), np.roll(base, n, axis=1))
+    clip, size = BS.apply_look(str(src), list(range(3, 8)), "film", 5, str(tmp_path / "a"), 12.0)
+    BS.apply_look(str(src), list(range(3, 8)), "film", 5, str(tmp_path / "b"), 12.0)
+    BS.apply_look(str(src), list(range(3, 8)), "clean", 0, str(tmp_path / "c"), 12.0)
+    a = cv2.imread(str(tmp_path / "a" / "0001.png"))
+    b = cv2.imread(str(tmp_path / "b" / "0001.png"))
+    c = cv2.imread(str(tmp_path / "c" / "0001.png"))
+    assert size == (64, 48)
+    assert np.array_equal(a[..., 0], a[..., 1]) and np.array_equal(a, b)   # grey, same seed same film
+    assert np.array_equal(c, np.roll(base, 4, axis=1))                      # clean = the render
+    assert np.abs(a.astype(int) - cv2.cvtColor(cv2.cvtColor(c, cv2.COLOR_BGR2GRAY), cv2.COLOR_GRAY2BGR)).mean() > 3
+    fps, n = BS.decode_fps(clip)
+    assert n == 5 and fps > 0

@@ -372,11 +372,17 @@ def main():
     cam_data.clip_end = 200.0
     cam = bpy.data.objects.new("camera", cam_data)
     scene.collection.objects.link(cam)
-    world_from_cam = np.linalg.inv(cam_from_world)
-    world_from_cam = world_from_cam @ np.diag([1.0, -1.0, -1.0, 1.0])
-    cam.matrix_world = Matrix(world_from_cam.tolist())
+    cam_from_world = cam_from_world.reshape(-1, 4, 4)  # one per frame (a tracking shot) or one
+
+    def place_camera(i):
+        T = cam_from_world[min(i, len(cam_from_world) - 1)]
+        world_from_cam = np.linalg.inv(T) @ np.diag([1.0, -1.0, -1.0, 1.0])
+        cam.matrix_world = Matrix(world_from_cam.tolist())
+
+    place_camera(0)
     scene.camera = cam
-    check_camera(scene, cam, cam_from_world, f_px, W, H, truth.reshape(-1, 3))
+    bpy.context.view_layer.update()
+    check_camera(scene, cam, cam_from_world[0], f_px, W, H, truth[0].reshape(-1, 3))
 
     r = scene.render
     r.engine = "CYCLES"
@@ -409,6 +415,7 @@ def main():
         for k, pb in enumerate(arm.pose.bones):
             pb.rotation_quaternion = tuple(quats[i, k])
         arm.pose.bones[pelvis].location = tuple(R0.T @ (root[i] - rest_origin[pelvis]))
+        place_camera(i)
         bpy.context.view_layer.update()
         heads = np.array([arm.pose.bones[n].head for n in names])
         worst = max(worst, float(np.abs(heads - truth[i]).max()))

@@ -39,6 +39,9 @@ def add_synthetic_arguments(p):
     p.add_argument("--camera", default="60,10,auto",
                    help="AZ,EL,DIST: azimuth (deg, 0 = in front of the actor), elevation (deg), "
                         "distance (m or 'auto' to frame the whole motion); default 60,10,auto")
+    p.add_argument("--follow", choices=("auto", "on", "off"), default="auto",
+                   help="camera travels with the actor (a tracking shot: the same AZ,EL,DIST from the "
+                        "smoothed path); auto = on when the pelvis travels more than 1 m")
     p.add_argument("--lens", type=float, default=35.0, help="focal length in mm (36 mm sensor); default 35")
     p.add_argument("--resolution", default="640x480", help="WxH (default 640x480)")
     p.add_argument("--look", choices=("clean", "film"), default="clean",
@@ -53,7 +56,7 @@ def add_synthetic_arguments(p):
 def add_speed_arguments(p):
     p.add_argument("--bvh", default=os.path.join(ROOT, "..", "shared", "data", "mocap",
                                                  "bandai_dataset-1_walk_normal_001.bvh"))
-    p.add_argument("--frames", default="0:60")
+    p.add_argument("--frames", default="0:120", help="A:B (default 0:120, the synthetic default: shares its render)")
     p.add_argument("--sizes", default="320x240,640x480,960x720")
     p.add_argument("--points", default="250,500,1000,2000", help="sample-point counts to try")
     p.add_argument("--json", dest="json_out", help="write the figures here")
@@ -147,28 +150,68 @@ def look_at(target, az_deg, el_deg, dist):
 
 
 def project(cam_from_world, f, cx, cy, P):
+    """Pixels and depth of points P (..., 3). A per-frame camera (n, 4, 4) needs P (n, 3) or
+    (n, M, 3)."""
     P = np.asarray(P, float)
-    pc = P @ cam_from_world[:3, :3].T + cam_from_world[:3, 3]
+    T = np.asarray(cam_from_world, float)
+    if T.ndim == 2:
+        pc = P @ T[:3, :3].T + T[:3, 3]
+    elif P.ndim == 2:
+        pc = np.einsum("nij,nj->ni", T[:, :3, :3], P) + T[:, :3, 3]
+    else:
+        pc = np.einsum("nij,nmj->nmi", T[:, :3, :3], P) + T[:, None, :3, 3]
     return np.stack([f * pc[..., 0] / pc[..., 2] + cx, f * pc[..., 1] / pc[..., 2] + cy], -1), pc[..., 2]
 
 
-def choose_camera(points, az, el, dist, lens, W, H):
+def _smooth(x, sigma):
+    """Gaussian smoothing along axis 0 (edges padded by reflection)."""
+    r = int(3 * sigma)
+    if r < 1 or len(x) < 2:
+        return x.copy()
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    # odd reflection keeps a straight path straight up to the ends
+    pad = np.pad(x, ((r, r), (0, 0)), mode="reflect", reflect_type="odd") if len(x) > r else \
+        np.pad(x, ((r, r), (0, 0)), mode="edge")
+    return np.stack([np.convolve(pad[:, i], k, mode="valid") for i in range(x.shape[1])], axis=1)
+
+
+def choose_camera(joints, az, el, dist, lens, W, H, follow="off", pelvis=None, fps=30.0):
+    """Camera per frame (n, 4, 4) looking at the actor from azimuth/elevation/distance. Static:
+    aimed at the centre of the whole motion. Follow: a tracking shot, the same view of the
+    smoothed pelvis path (so a walk stays large in the frame). dist None: the nearest distance
+    at which every joint of every frame is inside the image with a margin."""
+    joints = np.asarray(joints, float)
+    if joints.ndim == 2:
+        joints = joints[None]
+    n = joints.shape[0]
     f = lens / 36.0 * W
     cx, cy = W / 2.0 - 0.5, H / 2.0 - 0.5
-    lo, hi = points.min(0), points.max(0)
-    target = 0.5 * (lo + hi)
+    pts = joints.reshape(-1, 3)
+    lo, hi = pts.min(0), pts.max(0)
+    centre = 0.5 * (lo + hi)
+    travel = 0.0 if pelvis is None else float(np.linalg.norm(np.ptp(pelvis[:, :2], axis=0)))
+    moving = follow == "on" or (follow == "auto" and travel > 1.0)
+    if moving:
+        targets = _smooth(np.asarray(pelvis, float), sigma=0.5 * fps)
+        targets[:, 2] = centre[2]
+    else:
+        targets = np.tile(centre, (n, 1))
+
+    def cams(d):
+        return np.stack([look_at(targets[i], az, el, d) for i in range(n)])
+
     if dist is None:
         dist = 1.0
         for _ in range(200):
-            T = look_at(target, az, el, dist)
-            uv, z = project(T, f, cx, cy, points)
-            if (z.min() > 0.3 and uv[:, 0].min() > 0.08 * W and uv[:, 0].max() < 0.92 * W and
-                    uv[:, 1].min() > 0.06 * H and uv[:, 1].max() < 0.94 * H):
+            uv, z = project(cams(dist), f, cx, cy, joints)
+            if (z.min() > 0.3 and uv[..., 0].min() > 0.08 * W and uv[..., 0].max() < 0.92 * W and
+                    uv[..., 1].min() > 0.06 * H and uv[..., 1].max() < 0.94 * H):
                 break
             dist *= 1.04
-    T = look_at(target, az, el, dist)
-    return dict(cam_from_world=T, f=f, cx=cx, cy=cy, width=W, height=H, distance=dist,
-                azimuth=az, elevation=el, lens=lens, target=target.tolist())
+    return dict(cam_from_world=cams(dist), f=f, cx=cx, cy=cy, width=W, height=H, distance=dist,
+                azimuth=az, elevation=el, lens=lens, target=targets.mean(0).tolist(),
+                motion="follow" if moving else "static", travel_m=travel)
 
 
 def _sha(*parts):
@@ -211,7 +254,8 @@ def render_film(motion, cam, samples, verbose=True):
     scale = leg(rest) / leg(mesh)
     floor_z = float(np.percentile(np.minimum(toe - 0.03 * scale, ankle - 0.09 * scale), 2))
     # a wall behind the actor, seen by the camera
-    d = np.array(cam["target"]) - np.linalg.inv(cam["cam_from_world"])[:3, 3]
+    cam_pos = np.mean([np.linalg.inv(T)[:3, 3] for T in cam["cam_from_world"]], axis=0)
+    d = np.array(cam["target"]) - cam_pos
     d[2] = 0
     d /= np.linalg.norm(d)
     far = float(np.max((pts - np.array(cam["target"])) @ d))
@@ -371,9 +415,9 @@ def native_model(N, rest):
     return N.human_from_joints(names, np.array([rest[k] for k in names]))
 
 
-def native_camera(N, cam):
+def native_camera(N, cam, cam_from_world):
     return N.Camera(cam["f"], cam["cx"], cam["cy"], cam["width"], cam["height"],
-                    np.asarray(cam["cam_from_world"], float))
+                    np.asarray(cam_from_world, float))
 
 
 def run_tracker(N, mode, clip, motion, cam, keyframes, settings=None):
@@ -388,7 +432,12 @@ def run_tracker(N, mode, clip, motion, cam, keyframes, settings=None):
     s.update(settings or {})
     t0 = time.perf_counter()
     c = N.Clip(clip)
-    res = N.track(model, c, native_camera(N, cam), keys, settings=s, first_frame=0, last_frame=n - 1)
+    Ts = np.asarray(cam["cam_from_world"])
+    if cam.get("motion") == "follow":
+        cameras = [native_camera(N, cam, Ts[i]) for i in range(n)]
+    else:
+        cameras = native_camera(N, cam, Ts[0])
+    res = N.track(model, c, cameras, keys, settings=s, first_frame=0, last_frame=n - 1)
     secs = time.perf_counter() - t0
     poses = np.asarray(res["poses"], float)
     solved = np.asarray(res["solved"], bool)
@@ -425,13 +474,15 @@ def write_truth(out_dir, motion, cam, names_all):
     J = motion["joints"]
     n = motion["rotations"].shape[0]
     cam_json = dict(f=cam["f"], cx=cam["cx"], cy=cam["cy"], width=cam["width"], height=cam["height"],
-                    cam_from_world=np.asarray(cam["cam_from_world"]).tolist(),
-                    convention="OpenCV: x right, y down, z forward; pixel centres at integers")
+                    motion=cam["motion"],
+                    convention="OpenCV: x right, y down, z forward; pixel centres at integers; "
+                               "cam_from_world per frame")
     frames = []
     for i in range(n):
         P = np.array([J[j][i] for j in names_all])
-        uv, z = project(cam["cam_from_world"], cam["f"], cam["cx"], cam["cy"], P)
+        uv, z = project(cam["cam_from_world"][i], cam["f"], cam["cx"], cam["cy"], P)
         fr = dict(frame=i, source_frame=int(motion["start"] + i),
+                  cam_from_world=np.asarray(cam["cam_from_world"][i]).round(9).tolist(),
                   joints3d={j: P[k].round(6).tolist() for k, j in enumerate(names_all)},
                   joints2d={j: uv[k].round(3).tolist() for k, j in enumerate(names_all)},
                   pose=dict(root_translation=motion["root"][i].round(6).tolist(),
@@ -521,9 +572,11 @@ def run_synthetic(args):
     motion = prepare_motion(args.bvh, args.mapping, args.fps, frames)
     n = motion["rotations"].shape[0]
     J = motion["joints"]
-    cam = choose_camera(np.concatenate([J[k] for k in J]), az, el, dist, args.lens, W, H)
+    cam = choose_camera(np.stack([J[k] for k in J], axis=1), az, el, dist, args.lens, W, H,
+                        args.follow, motion["root"], motion["fps"])
     log(f"reenact: bench: {os.path.basename(args.bvh)} frames {motion['start']}:{motion['stop']} at "
-        f"{motion['fps']:g} fps, camera az {az:g} el {el:g} dist {cam['distance']:.2f} m, f {cam['f']:.0f} px")
+        f"{motion['fps']:g} fps, camera az {az:g} el {el:g} dist {cam['distance']:.2f} m, f {cam['f']:.0f} px, "
+        f"{cam['motion']}")
     frames_dir, key, t_render = render_film(motion, cam, args.samples)
     numbers = list(range(motion["start"], motion["stop"]))
     look_dir = os.path.join(CACHE, key, f"{args.look}-{args.seed}-{motion['start']}-{motion['stop']}")
@@ -562,7 +615,8 @@ def run_synthetic(args):
         bvh=os.path.abspath(args.bvh), frames=n, frame_range=[motion["start"], motion["stop"]],
         fps=motion["fps"], keyframes=keyframes, resolution=[W, H], look=args.look, seed=args.seed,
         camera=dict(azimuth=az, elevation=el, distance=cam["distance"], lens_mm=args.lens, f_px=cam["f"],
-                    cx=cam["cx"], cy=cam["cy"], cam_from_world=np.asarray(cam["cam_from_world"]).tolist()),
+                    cx=cam["cx"], cy=cam["cy"], motion=cam["motion"],
+                    cam_from_world_first=np.asarray(cam["cam_from_world"][0]).tolist()),
         samples=args.samples, clip=clip, truth=os.path.join(look_dir, "truth.json"),
         scored_joints=names, mocap_to_model_mm=motion["mocap_mm"],
         tracker_px_median=results.get("full", {}).get("px_median"),
@@ -658,7 +712,8 @@ def run_speed(args):
     motion = prepare_motion(args.bvh, None, None, frames)
     J = motion["joints"]
     n = motion["rotations"].shape[0]
-    cam = choose_camera(np.concatenate([J[k] for k in J]), 60.0, 10.0, None, 35.0, 640, 480)
+    cam = choose_camera(np.stack([J[k] for k in J], axis=1), 60.0, 10.0, None, 35.0, 640, 480,
+                        "auto", motion["root"], motion["fps"])
     frames_dir, key, _ = render_film(motion, cam, 4)
     numbers = list(range(motion["start"], motion["stop"]))
     base = os.path.join(CACHE, key, f"clean-0-{motion['start']}-{motion['stop']}")
