@@ -11,13 +11,20 @@ from .common import ReenactError
 SUBCOMMANDS = ("demo", "test", "install_addon", "build", "track", "compose", "render", "bench")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage mistake is one line (like every other reenact error)."""
+
+    def error(self, message):
+        self.exit(2, f"reenact: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser():
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="reenact",
         description="Capture an actor's performance from a film clip and re-enact it in Blender.")
     parser.add_argument("--debug", action="store_true",
                         help="show tracebacks and Blender's own output on failure")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in SUBCOMMANDS:
         module = importlib.import_module(f".cmd_{name}", __package__)
