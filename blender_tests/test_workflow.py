@@ -392,5 +392,85 @@ class TrackActor(unittest.TestCase):
             self.assertLess(joint_error_mm(robot, first[f]["pose"], second[f]["pose"]), 1e-3, f)
 
 
+def _reenact(*args):
+    import subprocess
+
+    env = dict(os.environ)
+    env.pop("REENACT_TEST_RESULT", None)
+    proc = subprocess.run([os.path.join(_harness.ROOT, "reenact"), *args], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, env=env, timeout=600)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+@unittest.skipUnless(native_tracker(), "native tracker (reenact._native.track) not built yet")
+class CommandLine(unittest.TestCase):
+    """`./reenact track` on a saved shot and on a shot described by files."""
+
+    def _shot(self):
+        robot, clip = TrackActor._aligned_shot(self)
+        return robot, clip
+
+    def test_track_saved_blend(self):
+        robot, clip = self._shot()
+        path = os.path.join(_shotclip.OUT, "cli_shot.blend")
+        lib = os.path.join(_shotclip.OUT, "cli_library.blend")
+        for p in (path, lib):
+            if os.path.exists(p):
+                os.remove(p)
+        bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+        rc, out, err = _reenact("track", path, "--library", lib)
+        self.assertEqual(rc, 0, err)
+        self.assertIn("tracked 24 frames", err + out)
+        with bpy.data.libraries.load(path, link=False) as (src, dst):
+            dst.actions = [n for n in src.actions if n.startswith("track_")]
+        action = dst.actions[0]
+        mean, worst, root = TrackActor._curve_errors(self, robot, action)
+        print(f"reenact: ./reenact track SHOT.blend vs known motion: mean joint error {mean:.1f} mm, "
+              f"worst frame {worst:.1f} mm, root {root:.1f} mm")
+        self.assertLess(mean, 60.0)
+        self.assertTrue(os.path.exists(lib))
+
+    def test_track_files_json(self):
+        from reenact import ops_track
+        from reenact.core import shot as shotfmt
+
+        robot, clip = self._shot()
+        shot = ops_track.shot_from_scene(bpy.context, robot)
+        align = os.path.join(_shotclip.OUT, "cli_align.json")
+        out_json = os.path.join(_shotclip.OUT, "cli_track.json")
+        data = dict(shot)
+        data.pop("clip")
+        data["camera"] = dict(data["camera"], cam_from_world_per_frame={})
+        shotfmt.save(align, data)
+        rc, out, err = _reenact("track", "--clip", Shot.path, "--alignment", align, "--json", out_json)
+        self.assertEqual(rc, 0, err)
+        with open(out_json) as f:
+            result = json.load(f)
+        self.assertEqual([fr["frame"] for fr in result["frames"]], list(range(1, _shotclip.FRAMES + 1)))
+        errs = [joint_error_mm(robot, fr, Shot.truth[fr["frame"]]) for fr in result["frames"]]
+        print(f"reenact: ./reenact track --clip --alignment: mean joint error {np.mean(errs):.1f} mm")
+        self.assertLess(float(np.mean(errs)), 60.0)
+        self.assertIn("left_knee", result["frames"][5]["joints_2d"])
+
+        # bad inputs: one line naming the file, non-zero exit, no traceback
+        rc, out, err = _reenact("track", "--clip", "/nonexistent/film.mp4", "--alignment", align)
+        self.assertNotEqual(rc, 0)
+        self.assertIn("/nonexistent/film.mp4", err)
+        self.assertNotIn("Traceback", err)
+        corrupt = os.path.join(_shotclip.OUT, "corrupt.mp4")
+        with open(corrupt, "wb") as f:
+            f.write(np.random.default_rng(0).bytes(4096))
+        rc, out, err = _reenact("track", "--clip", corrupt, "--alignment", "/nonexistent/align.json")
+        self.assertNotEqual(rc, 0)
+        self.assertIn("corrupt.mp4", err.strip().splitlines()[-1])
+        self.assertNotIn("Traceback", err)
+        bad = os.path.join(_shotclip.OUT, "bad_align.json")
+        with open(bad, "w") as f:
+            f.write('{"camera": {"focal_px": 500,}}')
+        rc, out, err = _reenact("track", "--clip", Shot.path, "--alignment", bad)
+        self.assertNotEqual(rc, 0)
+        self.assertIn("bad_align.json:1:", err)
+
+
 if __name__ == "__main__":
     _harness.run()

@@ -205,7 +205,7 @@ class _TrackPanel(_WorkflowPanel):
         else:
             layout.operator("reenact.track_actor", icon='PLAY')
             if state.status:
-                for line in _wrap(state.status, 44):
+                for line in _wrap(state.status, 34):
                     layout.label(text=line)
         action = bpy.data.actions.get(a.last_action) if a.last_action else None
         if action is not None and "reenact" in action:
@@ -226,7 +226,7 @@ class _TrackPanel(_WorkflowPanel):
                 layout.label(text=f"In library as '{a.last_library_name}'", icon='ASSET_MANAGER')
 
 
-def _residual_bars(layout, res, bins=24):
+def _residual_bars(layout, res, bins=12):
     """A coarse bar chart of the residual curve (max per bin), so bad frames stand out."""
     n = len(res)
     bins = min(bins, n)
