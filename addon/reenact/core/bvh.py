@@ -269,9 +269,12 @@ class _Tokens:
     def number(self, what):
         tok, line = self.next(what)
         try:
-            return float(tok), line
+            value = float(tok)
         except ValueError:
             raise self.error(f"expected a number for {what}, found {tok!r}", line) from None
+        if not math.isfinite(value):  # nan/inf would reach int() and the FK
+            raise self.error(f"expected a finite number for {what}, found {tok!r}", line)
+        return value, line
 
 
 def loads(text, path="<string>"):
@@ -301,12 +304,12 @@ def loads(text, path="<string>"):
     if not ft > 0:
         raise tk.error(f"frame time must be positive, found {ft}", ft_line)
     n_ch = sum(len(j.channels) for j in joints)
-    motion = np.zeros((nf, n_ch))
     data_lines = [(n, l) for n, l in enumerate(tk.lines[ft_line:], ft_line + 1) if l.strip()]
     if len(data_lines) < nf:
         last = data_lines[-1][0] if data_lines else ft_line
         raise BvhError(f"{path}:{last}: truncated: 'Frames: {nf}' declared (line "
                        f"{motion_line + 1}) but only {len(data_lines)} frame lines follow")
+    motion = np.zeros((nf, n_ch))  # after the check: 'Frames: 1e12' must not allocate first
     for f in range(nf):
         n, l = data_lines[f]
         vals = l.split()
