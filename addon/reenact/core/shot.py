@@ -105,10 +105,15 @@ def load(path, clip=None, constraints_path=None):
 def save(path, shot):
     """Write a shot dict atomically (temp file + rename)."""
     tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(shot, f, indent=1)
-        f.write("\n")
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(shot, f, indent=1)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:  # a full disk: no half-written temporary file stays behind
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
 
 
 # -- validation ------------------------------------------------------------------------------
