@@ -5,16 +5,18 @@ and the props,
 
     F_i = sum_j k q_i q_j (x_i - x_j) / |x_i - x_j|^3        (= k q_i q_j r_hat / r^2)
 
-repulsive (q_i q_j > 0) to avoid, attractive (q_i q_j < 0, a target character) to chase. The
-character walks at its tracked speed; its heading turns (at a bounded rate, as a walker does)
-toward the sum of its wish (the next stretch of its own path, or the target) and the force.
-Where two bodies would still overlap the step slides along the other's circle, so no
-interpenetration can happen even with a weak field.
+repulsive (q_i q_j > 0) to avoid, attractive (q_i q_j < 0, a target character) to chase.
+Avoiding, the character keeps its tracked path and is pushed off it: the offset follows the
+force as a critically damped spring, so the path bends smoothly round the others and comes
+back, reaching the tracked goal. Chasing, it walks at its tracked speed, its heading turning
+(at a bounded rate, as a walker does) toward the target's pull. Where two bodies would still
+overlap the step slides along the other's circle, so no interpenetration can happen even with
+a weak field.
 
 The bent path is then fused with the tracked motion (`apply_path`): the gait is retimed to the
-new path length by arc length (stride and speed stay those of the tracked walk), the lateral
-sway of the walk is kept and turned with the path, and the body turns to face the new heading
-(root rotation about Z).
+new path length (its clock slows where the bent path is longer, so the walking speed and the
+stride stay those of the tracked walk), the lateral sway of the walk is kept and turned with
+the path, and the body turns to face the new heading (root rotation about Z).
 """
 from dataclasses import dataclass, field
 
@@ -94,14 +96,16 @@ class _Track:
         w = np.asarray(t - i0)[..., None]
         return self.smooth[i0] * (1 - w) + self.smooth[i1] * w
 
-    def nearest_arc(self, x, lo, hi):
-        """Arc length of the point of the smooth path nearest to x with arc in [lo, hi]."""
-        arcs = np.linspace(lo, min(hi, self.length), 48)
-        pts = self.point_at(arcs)
-        return float(arcs[np.argmin(np.linalg.norm(pts - x, axis=1))])
-
     def speed_at(self, arc):
         return float(np.interp(self.time_at(arc), np.arange(len(self.speed)), self.speed))
+
+
+def _lerp_rows(a, t):
+    """Row t (fractional) of a, linearly interpolated."""
+    i0 = int(np.clip(np.floor(t), 0, len(a) - 1))
+    i1 = min(i0 + 1, len(a) - 1)
+    w = t - i0
+    return a[i0] * (1 - w) + a[i1] * w
 
 
 def _unit(v):
@@ -114,15 +118,20 @@ def _rotate2(v, a):
     return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
-def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0), lookahead=None,
-               dodge=0.5, path_sigma=None, max_frames=None):
+def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0),
+               dodge=0.5, path_sigma=None, max_frames=None, spring_period=1.0, push_reach=2.5):
     """Run the field over all agents together (each sees the others where they are now).
     k: Coulomb constant (metres^2: with q = 1 the push equals the pull of the path at
-    sqrt(k) metres). max_turn_rate: radians per second. lookahead: metres along its own path an
-    avoiding agent heads for (default: one second of its walk, at least 0.3 m).
-    avoiding agent heads for. dodge: how much a head-on push is turned to the walker's right
-    (breaks the symmetry of a head-on meeting). Returns a BentPath for every agent (fixed ones
-    keep their path)."""
+    sqrt(k) metres). An avoiding agent keeps its tracked path and timing and is pushed off it:
+    its offset from the path follows the force like a critically damped spring (period
+    `spring_period` seconds; a unit push holds it 1 m off), so with nothing near it walks
+    exactly its own path and it always comes back to it, reaching its goal. A chasing agent
+    steers (at most max_turn_rate radians per second) toward the target. dodge: how much a
+    head-on push is turned to the walker's right (breaks the symmetry of a head-on meeting).
+    push_reach: metres beyond which a push fades out (smoothly, over the last half), so a
+    character standing far off does not hold a walker off its goal; over the last second of
+    its path the offset fades to zero (the goal is met exactly).
+    Returns a BentPath for every agent (fixed ones keep their path)."""
     agents = list(agents)
     props = list(props)
     for i, a in enumerate(agents):
@@ -132,7 +141,6 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
     tracks = [_Track(a.path, sigma) for a in agents]
     n_max = max_frames or int(3 * max(len(a.path) for a in agents))
     turn_step = max_turn_rate / fps
-    looks = [lookahead if lookahead is not None else max(0.3, t.mean_speed * fps) for t in tracks]
 
     pos = [t.smooth[0].copy() for t in tracks]
     head = []
@@ -147,6 +155,12 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
     history = [[0.0] for _ in agents]  # progress along the own path, per output frame
     clearance = [np.inf] * len(agents)
     contacts = [0] * len(agents)
+    # avoiding agents: source clock, offset from the tracked path and its velocity (per frame)
+    clock = [0.0] * len(agents)
+    offset = [np.zeros(2) for _ in agents]
+    offset_v = [np.zeros(2) for _ in agents]
+    omega = 2 * np.pi / (spring_period * fps)
+    clocks = [[0.0] for _ in agents]
 
     def where(j, frame):
         """Position of agent j at output frame `frame` (fixed agents follow their track)."""
@@ -164,16 +178,60 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
                 continue
             tr = tracks[i]
             x = pos[i]
-            ahead = looks[i]
-            speed = tr.speed_at(progress[i])  # the tracked walk's speed at this point of its path
-            # the wish: own path ahead, or the target
             if a.mode == "avoid":
-                wish = _unit(tr.point_at(progress[i] + ahead) - x)
-                goal = tr.smooth[-1]
-                if progress[i] >= tr.length - 1e-6 or np.linalg.norm(goal - x) < ahead:
-                    wish = _unit(goal - x)
-            else:
-                wish = np.zeros(2)
+                n_src = len(tr.smooth)
+                base = _lerp_rows(tr.smooth, clock[i])
+                tangent = _lerp_rows(tr.smooth, min(clock[i] + 1, n_src - 1)) - base
+                fwd = _unit(tangent + offset_v[i]) if np.linalg.norm(tangent + offset_v[i]) > 1e-9 else \
+                    np.array([np.cos(head[i]), np.sin(head[i])])
+                force = np.zeros(2)
+                near = [(where(j, frame - 1), agents[j].charge, j) for j in range(len(agents)) if j != i]
+                near += [(np.asarray(p.position, float)[:2], p.charge, None) for p in props]
+                for y, q, j in near:
+                    d = x - y
+                    dist = max(np.linalg.norm(d), 1e-3)
+                    if dist >= push_reach:
+                        continue
+                    u = min(1.0, (push_reach - dist) / (0.5 * push_reach))
+                    f = k * a.charge * q * d / dist ** 3 * (3 * u ** 2 - 2 * u ** 3)
+                    if a.charge * q > 0:
+                        frontal = max(0.0, -float(np.dot(_unit(d), fwd)))
+                        f = f + dodge * frontal * np.linalg.norm(f) * np.array([fwd[1], -fwd[0]])
+                    force += f
+                # critically damped spring toward the path, driven by the push (1 m per unit)
+                acc = omega ** 2 * (force - offset[i]) - 2 * omega * offset_v[i]
+                offset_v[i] = offset_v[i] + acc
+                offset[i] = offset[i] + offset_v[i]
+                # retime: the gait advances by the tracked speed over the new path's speed
+                v_track = np.linalg.norm(tangent)
+                v_new = np.linalg.norm(tangent + offset_v[i])
+                rate = float(np.clip(v_track / v_new, 0.5, 1.0)) if v_new > 1e-9 else 1.0
+                clock[i] = min(clock[i] + rate, n_src - 1.0)
+                # the last second of the path brings the walker back onto it, at its goal
+                u = np.clip((n_src - 1.0 - clock[i]) / fps, 0.0, 1.0)
+                offset[i] = offset[i] * (3 * u ** 2 - 2 * u ** 3) if u < 1.0 else offset[i]
+                nx = _lerp_rows(tr.smooth, clock[i]) + offset[i]
+                for y, r, j in [(where(j, frame), agents[j].radius, j) for j in range(len(agents))
+                                if j != i and agents[j].mode == "fixed"] + \
+                               [(np.asarray(p.position, float)[:2], p.radius, None) for p in props]:
+                    reach = a.radius + r
+                    d = nx - y
+                    dist = np.linalg.norm(d)
+                    if dist < reach:
+                        nx = y + (d / dist if dist > 1e-9 else np.array([1.0, 0.0])) * reach
+                        offset[i] = nx - _lerp_rows(tr.smooth, clock[i])
+                        contacts[i] += 1
+                moved = float(np.linalg.norm(nx - x))
+                head[i] = float(np.arctan2(*(nx - x)[::-1])) if moved > 1e-9 else head[i]
+                new_pos[i] = nx
+                travelled[i].append(travelled[i][-1] + moved)
+                history[i].append(progress[i])
+                clocks[i].append(clock[i])
+                if clock[i] >= n_src - 1.0:
+                    done[i] = True
+                continue
+            speed = tr.speed_at(progress[i])  # the tracked walk's speed at this point of its path
+            # chase: the wish is the target's pull itself (the Coulomb attraction below)
             force = np.zeros(2)
             sources = [(where(j, frame - 1), agents[j].charge, agents[j].radius, j)
                        for j in range(len(agents)) if j != i]
@@ -192,27 +250,12 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
                     right = np.array([fwd[1], -fwd[0]])
                     f = f + dodge * frontal * np.linalg.norm(f) * right
                 force += f
-            want = wish + force
-            goal = tr.smooth[-1]
-            homing = (a.mode == "avoid" and progress[i] >= max(0.5 * tr.length, tr.length - 2 * ahead)
-                      and np.linalg.norm(goal - x) < ahead)
-            if np.linalg.norm(want) > 1e-9:
-                desired = np.arctan2(want[1], want[0])
+            if np.linalg.norm(force) > 1e-9:
+                desired = np.arctan2(force[1], force[0])
                 turn = np.angle(np.exp(1j * (desired - head[i])))
-                # homing in on the goal the turn is free (no circling round it at walking pace)
-                limit = np.pi if homing else turn_step
-                head[i] += float(np.clip(turn, -limit, limit))
+                head[i] += float(np.clip(turn, -turn_step, turn_step))
             fwd = np.array([np.cos(head[i]), np.sin(head[i])])
-            step = speed * fwd
-            if homing:
-                dist = float(np.linalg.norm(goal - x))
-                v = max(speed, 0.3 * tr.mean_speed)
-                if dist <= v:
-                    step = goal - x
-                    done[i] = True
-                else:
-                    step = v * fwd
-            nx = x + step
+            nx = x + speed * fwd
             # no interpenetration: slide along what we would enter (fixed ones where they are
             # now; moving ones are separated after everybody has stepped)
             now = [(where(j, frame), agents[j].radius, j) for j in range(len(agents))
@@ -228,11 +271,7 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
                     if a.mode == "chase" and j == a.target:
                         caught[i] = True
             moved = float(np.linalg.norm(nx - x))
-            if a.mode == "avoid":
-                # how far along its own path the walker is: the nearest point a little ahead
-                progress[i] = max(progress[i], tr.nearest_arc(nx, progress[i], progress[i] + ahead))
-            else:
-                progress[i] += moved
+            progress[i] += moved
             new_pos[i] = nx
             travelled[i].append(travelled[i][-1] + moved)
             history[i].append(progress[i])
@@ -250,6 +289,8 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
                     push = 0.5 * (reach - dist) * u
                     pos[i] = pos[i] + push
                     pos[j] = pos[j] - push
+                    offset[i] = offset[i] + push  # (used by avoiding agents only)
+                    offset[j] = offset[j] - push
                     contacts[i] += 1
                     contacts[j] += 1
                     for a_, b_ in ((i, j), (j, i)):
@@ -281,15 +322,9 @@ def bend_paths(agents, props=(), k=1.0, fps=30.0, max_turn_rate=np.radians(120.0
         arc = np.array(travelled[i][:len(path)])
         new_length = float(arc[-1])
         if a.mode == "avoid":
-            # the whole tracked gait spread over the new path: stride * (new / old length)
             scale = new_length / tr.length if tr.length > 1e-9 else 1.0
-            src = tr.time_at(arc / scale if scale > 0 else arc)
+            src = np.array(clocks[i][:len(path)])
             reached = bool(np.linalg.norm(path[-1] - tr.smooth[-1]) < 0.05)
-            # the tracked walker may stand a while at its goal: play that too, in place
-            rest = np.arange(np.floor(src[-1]) + 1, len(tr.path), dtype=float)
-            if len(rest):
-                src = np.concatenate([src, rest])
-                path = np.concatenate([path, tr.smooth[rest.astype(int)] - tr.smooth[-1] + path[-1]])
         else:
             scale = 1.0
             src = tr.time_at(arc)  # gait follows the distance walked; stands while blocked
