@@ -163,6 +163,7 @@ TrackSettings settings_arg(const py::handle& obj) {
     else if (k == "init_level") s.init_level = int(num());
     else if (k == "init_iterations") s.init_iterations = int(num());
     else if (k == "smoothness") s.smoothness = num();
+    else if (k == "anchor_weight") s.anchor_weight = num();
     else if (k == "keyframe_weight") s.keyframe_weight = num();
     else if (k == "paper_lambda") s.paper_lambda = num();
     else if (k == "joint_track_weight") s.joint_track_weight = num();
@@ -197,6 +198,7 @@ py::dict settings_dict(const TrackSettings& s) {
   d["init_level"] = s.init_level;
   d["init_iterations"] = s.init_iterations;
   d["smoothness"] = s.smoothness;
+  d["anchor_weight"] = s.anchor_weight;
   d["keyframe_weight"] = s.keyframe_weight;
   d["paper_lambda"] = s.paper_lambda;
   d["joint_track_weight"] = s.joint_track_weight;
@@ -289,9 +291,9 @@ JointTrack2D joint_track_arg(const Model& m, const py::handle& obj, std::size_t 
   Array P = array_arg(d["pixels"], who + "['pixels']", {py::ssize_t(frames.size()), 2}, "(K, 2) matching frames");
   for (std::size_t i = 0; i < frames.size(); ++i) t.pixels[frames[i]] = Eigen::Vector2d(P.at(i, 0), P.at(i, 1));
   if (d.contains("weight")) t.weight = d["weight"].cast<double>();
+  if (!(t.weight >= 0) || !std::isfinite(t.weight)) throw py::value_error(who + "['weight'] must be finite and >= 0");
   return t;
 }
-  if (!(t.weight >= 0) || !std::isfinite(t.weight)) throw py::value_error(who + "['weight'] must be finite and >= 0");
 
 ClipOptions clip_options(const py::handle& crop, double scale, int levels, int cache_frames) {
   ClipOptions o;
@@ -453,11 +455,11 @@ void wrap_track(py::module_& m) {
             obs.push_back(o);
             names.push_back(name);
           }
-          AlignSettings s;
-          s.prior_weight = prior_weight;
           if (!(prior_weight >= 0) || !std::isfinite(prior_weight))
             throw py::value_error("argument 'prior_weight' must be finite and >= 0");
           if (iterations < 1) throw py::value_error("argument 'iterations' must be >= 1");
+          AlignSettings s;
+          s.prior_weight = prior_weight;
           s.iterations = iterations;
           s.fix_root_translation = fix_root_translation;
           AlignResult r;
@@ -490,11 +492,11 @@ void wrap_track(py::module_& m) {
           if (first_frame < 0) first_frame = keys.begin()->first;
           if (last_frame < 0) last_frame = keys.rbegin()->first;
           if (last_frame < first_frame) throw py::value_error("last_frame < first_frame");
-          std::vector<Pose> out;
-          for (int f = first_frame; f <= last_frame; ++f) {
           if (last_frame - first_frame >= 10000000)  // ~10^7 poses would fill the memory
             throw py::value_error("frames " + std::to_string(first_frame) + ".." + std::to_string(last_frame) +
                                   ": the range is too long");
+          std::vector<Pose> out;
+          for (int f = first_frame; f <= last_frame; ++f) {
             auto hi = keys.lower_bound(f);
             if (hi == keys.end()) out.push_back(std::prev(hi)->second);
             else if (hi->first == f || hi == keys.begin()) out.push_back(hi->second);

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 
 namespace reenact {
@@ -125,6 +127,83 @@ struct PairTerm {
   }
 };
 
+// A keyframe's own appearance: points visible at the keyframe pose and their intensities at
+// one level. Every frame of the interval is compared with it directly, so errors do not add up
+// frame after frame as they do through the pair terms alone.
+struct AnchorTemplate {
+  std::vector<int> seg;
+  std::vector<Vec3> p_seg;
+  std::vector<float> I;
+
+  void build(const Model& model, PointSampler& sampler, const Data& d, const Camera& cam_full, const ImageLevel& L,
+             const Camera& cam, double min_gradient) {
+    seg.clear();
+    p_seg.clear();
+    I.clear();
+    const double gmin = min_gradient / L.scale;
+    for (const VisiblePoint& v : sampler.sample(model, d, cam_full)) {
+      const Vec3 pc = cam.cam_from_world * v.p_world;
+      float s[3];
+      if (!L.sample(cam.f * pc.x() / pc.z() + cam.cx, cam.f * pc.y() / pc.z() + cam.cy, s)) continue;
+      if (double(s[1]) * s[1] + double(s[2]) * s[2] < gmin * gmin) continue;
+      seg.push_back(v.segment);
+      p_seg.push_back(v.p_segment);
+      I.push_back(s[0]);
+    }
+  }
+};
+
+// r_i = I_t(pi_t(p_i(Q_t))) - I_key(p_i): rows for Q_t only. Points the z-buffer of Q_t does not
+// see (occluded since the keyframe) are left out.
+struct AnchorTerm {
+  Eigen::VectorXi seg;
+  Points3 pw;
+  VecX ex, ey, r, w;
+  MatX A;
+  double k_tukey = -1;
+
+  double evaluate(const Model& model, const TrackSettings& s, const PointSampler& sampler, const AnchorTemplate& T,
+                  const Data& d, const ImageLevel& L, const Camera& cam, bool with_rows) {
+    const int cap = int(T.I.size());
+    seg.resize(cap);
+    pw.resize(cap, 3);
+    for (VecX* v : {&ex, &ey, &r, &w}) v->resize(cap);
+    int n = 0;
+    for (int i = 0; i < cap; ++i) {
+      const Vec3 p = d.world_from_segment[T.seg[i]] * T.p_seg[i];
+      if (!sampler.seen(p, T.seg[i])) continue;
+      const Vec3 pc = cam.cam_from_world * p;
+      float v[3];
+      if (!L.sample(cam.f * pc.x() / pc.z() + cam.cx, cam.f * pc.y() / pc.z() + cam.cy, v)) continue;
+      seg[n] = T.seg[i];
+      pw.row(n) = p.transpose();
+      ex[n] = v[1];
+      ey[n] = v[2];
+      r[n] = v[0] - T.I[i];
+      w[n] = 1.0;
+      ++n;
+    }
+    r.conservativeResize(n);
+    w.conservativeResize(n);
+    if (n < 8) return 0.0;
+    if (k_tukey < 0) k_tukey = s.robust_scale * std::max(robust_weights(r, n, s.robust_scale, w), s.robust_floor);
+    double cost = 0;
+    const double k2 = k_tukey * k_tukey / 6.0;
+    for (int i = 0; i < n; ++i) {
+      const double u = r[i] / k_tukey;
+      const bool in = std::abs(u) < 1;
+      w[i] = in ? (1 - u * u) * (1 - u * u) : 0.0;
+      cost += in ? k2 * (1 - std::pow(1 - u * u, 3)) : k2;
+    }
+    cost += k2 * (cap - n);
+    if (with_rows) {
+      A.resize(n, model.nv);
+      gradient_rows(cam, model, d, seg.head(n), pw.topRows(n), ex.head(n), ey.head(n), A);
+    }
+    return cost;
+  }
+};
+
 // Adds w * c_i c_j * M to band block (i, j) (i <= j) of a symmetric system.
 void add_band(std::vector<std::vector<MatX>>& B, int i, int j, const MatX& M) {
   if (i <= j) B[j - i][i] += M;
@@ -170,6 +249,8 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
   const bool hard = s.keyframe_weight <= 0;
   std::vector<Data> data(M, Data(model));
   std::vector<PairTerm> pairs(M - 1);
+  AnchorTemplate tmpl_a, tmpl_b;
+  std::vector<AnchorTerm> anchors_a(M), anchors_b(M);
   std::vector<std::vector<MatX>> B(3, std::vector<MatX>(M));
   std::vector<VecX> g(M), x;
   std::vector<double> resid(M, 0.0), conf(M, 1.0);
@@ -185,6 +266,17 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
     const int L = std::min(levels - 1, s.full_level + (it == 0 && iters > 1 ? 1 : 0));
     if (L != level_prev) {
       for (PairTerm& p : pairs) p.k_tukey = -1;
+      for (AnchorTerm& p : anchors_a) p.k_tukey = -1;
+      for (AnchorTerm& p : anchors_b) p.k_tukey = -1;
+      if (s.anchor_weight > 0) {
+        Data dk(model);
+        forward_kinematics(model, dk, Ka);
+        const ImageLevel& La = clip.frame(a)->levels[L];
+        tmpl_a.build(model, tracker.sampler(), dk, in.camera(a), La, level_camera(in.camera(a), La.scale), s.min_gradient);
+        forward_kinematics(model, dk, Kb);
+        const ImageLevel& Lb = clip.frame(b)->levels[L];
+        tmpl_b.build(model, tracker.sampler(), dk, in.camera(b), Lb, level_camera(in.camera(b), Lb.scale), s.min_gradient);
+      }
       best_cost = std::numeric_limits<double>::infinity();
       level_prev = L;
     }
@@ -218,6 +310,24 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
       const VecX wr = P.w.head(n).cwiseProduct(P.r);
       g[i].noalias() += P.A0.transpose() * wr;
       g[i + 1].noalias() -= P.A1.transpose() * wr;
+    }
+    // Anchors: frame t against both keyframes' images (the sampler's z-buffer is Q_t's here
+    // only right after the pair term of t sampled it, so re-sample when needed).
+    for (int i = 1; i + 1 < M && s.anchor_weight > 0; ++i) {
+      const int t = a + i;
+      const ImageLevel& Lt = clip.frame(t)->levels[L];
+      const Camera ct = level_camera(in.camera(t), Lt.scale);
+      tracker.sampler().sample(model, data[i], in.camera(t));
+      const double wa = s.anchor_weight * double(b - t) / (b - a), wb = s.anchor_weight * double(t - a) / (b - a);
+      for (int side = 0; side < 2; ++side) {
+        AnchorTerm& T = side == 0 ? anchors_a[i] : anchors_b[i];
+        const double wgt = side == 0 ? wa : wb;
+        cost += wgt * T.evaluate(model, s, tracker.sampler(), side == 0 ? tmpl_a : tmpl_b, data[i], Lt, ct, with_rows);
+        if (!with_rows || T.r.size() < 8) continue;
+        const int n = int(T.r.size());
+        B[0][i].noalias() += wgt * (T.A.transpose() * T.w.head(n).asDiagonal() * T.A);
+        g[i].noalias() -= wgt * (T.A.transpose() * T.w.head(n).cwiseProduct(T.r));
+      }
     }
     if (!with_rows) {
       // Final evaluation: keep the better of the last step and the best so far.
@@ -314,6 +424,9 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
       g[i] += wk * e;
       cost += 0.5 * wk * e.squaredNorm();
     }
+    if (std::getenv("REENACT_DEBUG_FULL"))
+      std::fprintf(stderr, "full [%d,%d] it %d level %d cost %.6g (best %.6g) lambda %.2g smooth %.3g\n", a, b, it, L, cost,
+                   best_cost, lambda, smooth_cost);
     if (cost > best_cost && it > 0) {
       Q = best_Q;
       lambda *= 6;

@@ -35,6 +35,7 @@ const std::vector<VisiblePoint>& PointSampler::sample(const Model& model, const 
   // The z-buffer at a reduced resolution is enough to decide occlusion and costs its pixel area.
   const double scale = std::min(1.0, double(s_.raster_width) / std::max(camera.width, 1));
   const Camera small = level_camera(camera, scale);
+  small_ = small;
   raster_.render(model, data, small);
   // A slanted surface's depth changes across one z-buffer pixel: the tolerance grows with it.
   const double z_body = (small.cam_from_world * data.world_from_segment[0].translation()).z();
@@ -47,6 +48,15 @@ const std::vector<VisiblePoint>& PointSampler::sample(const Model& model, const 
   out_.reserve(want);
   for (std::size_t j = 0; j < want; ++j) out_.push_back(all_[(j * m) / want]);
   return out_;
+}
+
+bool PointSampler::seen(const Vec3& p_world, int segment) const {
+  const Vec3 pc = small_.cam_from_world * p_world;
+  if (pc.z() <= 1e-3) return false;
+  const int x = int(std::lround(small_.f * pc.x() / pc.z() + small_.cx));
+  const int y = int(std::lround(small_.f * pc.y() / pc.z() + small_.cy));
+  if (x < 0 || y < 0 || x >= raster_.width() || y >= raster_.height()) return false;
+  return raster_.label_at(x, y) == segment && pc.z() <= raster_.depth_at(x, y) + options_.depth_tolerance;
 }
 
 Camera level_camera(const Camera& camera, double scale) {

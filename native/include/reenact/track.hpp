@@ -37,9 +37,11 @@ struct TrackSettings {
   // Full keyframe mode
   int full_iterations = 4;      // Gauss-Newton iterations over each interval
   int full_level = 0;           // finest level of the interval solve (coarser first)
-  int init_level = 1;           // its forward/backward starting passes stop at this level...
+  int init_level = 0;           // its forward/backward starting passes stop at this level...
   int init_iterations = 3;      // ...with this many iterations per level
   double smoothness = 2e-3;     // acceleration prior (x mean diag), keeps unobservable DOF calm
+  double anchor_weight = 0.5;   // each frame also compared with the keyframes' own images
+                                // (no accumulated drift), per point, fading with distance
   double keyframe_weight = 0.0; // 0: keyframes hard (exact); > 0: weighted (x mean diag)
   // Paper keyframe mode: lambda of eq. 13 (x mean diag of the per-frame normal matrices)
   double paper_lambda = 1e3;
@@ -103,9 +105,12 @@ class PointSampler {
   PointSampler(const Model& model, const TrackSettings& settings);
   // Needs forward_kinematics on data. The result stays valid until the next call.
   const std::vector<VisiblePoint>& sample(const Model& model, const Data& data, const Camera& camera);
+  // Whether a point of `segment` is seen in the z-buffer of the last sample() call.
+  bool seen(const Vec3& p_world, int segment) const;
 
  private:
   TrackSettings s_;
+  Camera small_;
   BodyRaster raster_;
   std::vector<SurfaceSample> samples_;
   std::vector<VisiblePoint> all_, out_;

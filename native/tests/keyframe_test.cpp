@@ -1,0 +1,165 @@
+// Keyframe constraint (seed §3.1): both modes land on the keyframes; the full interval solve
+// reduces the drift of forward tracking.
+#include "reenact/keyframe.hpp"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "support/render_clip.hpp"
+
+using namespace reenact;
+using namespace reenact_test;
+
+namespace {
+
+// A punch-like swing out and back (interpolating the end keyframes misses it), the other arm
+// and a leg moving, the body drifting and turning: forward tracking alone drifts.
+Pose swing(const Model& m, double t, double T = 20) {
+  Pose p = Pose::rest(m);
+  const double u = std::sin(M_PI * t / T), v = std::sin(2 * M_PI * t / T);
+  p.root_translation += Vec3(0.01 * t, 0.005 * t, 0.02 * u);
+  p.rotations[0] = quat_exp(Vec3(0, 0, 0.15 * u));
+  set_rotvec(m, p, "upper_arm.R", Vec3(1.4 * u, 0.0, -0.5 * u));
+  set_rotvec(m, p, "forearm.R", Vec3(0.2 + 0.8 * u, 0, 0));
+  set_rotvec(m, p, "upper_arm.L", Vec3(-0.4 * v, 0, 0.3 * u));
+  set_rotvec(m, p, "thigh.L", Vec3(0.3 * v, 0, 0));
+  set_rotvec(m, p, "shin.L", Vec3(0.1 + 0.3 * u, 0, 0));
+  set_rotvec(m, p, "neck", Vec3(0.0, 0.2 * v, 0));
+  return p;
+}
+
+struct TrackRun {
+  std::vector<double> err;
+  TrackResult r;
+  double mean() const {
+    double s = 0;
+    for (double e : err) s += e;
+    return s / err.size();
+  }
+};
+
+}  // namespace
+
+TEST(keyframe, block_banded_solver_matches_dense) {
+  const int N = 7, n = 4, w = 2;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0, 1);
+  MatX A = MatX::Zero(N * n, N * n);
+  // Random band-structured SPD matrix: B^T B with B block-banded plus a diagonal.
+  MatX B = MatX::Zero(N * n, N * n);
+  for (int i = 0; i < N; ++i)
+    for (int j = i; j <= std::min(N - 1, i + w / 2); ++j)
+      for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b) B(i * n + a, j * n + b) = g(rng);
+  A = B.transpose() * B + MatX::Identity(N * n, N * n);
+  std::vector<std::vector<MatX>> blocks(w + 1, std::vector<MatX>(N));
+  for (int k = 0; k <= w; ++k)
+    for (int i = 0; i + k < N; ++i) blocks[k][i] = A.block(i * n, (i + k) * n, n, n);
+  for (int i = 0; i < N; ++i)
+    for (int j = i + w + 1; j < N; ++j) ASSERT_LT(A.block(i * n, j * n, n, n).norm(), 1e-12);
+  VecX rhs(N * n);
+  for (int i = 0; i < N * n; ++i) rhs[i] = g(rng);
+  std::vector<VecX> gv(N), x;
+  for (int i = 0; i < N; ++i) gv[i] = rhs.segment(i * n, n);
+  ASSERT_TRUE(solve_block_banded(blocks, gv, x));
+  const VecX ref = A.ldlt().solve(rhs);
+  for (int i = 0; i < N; ++i) EXPECT_LT((x[i] - ref.segment(i * n, n)).norm(), 1e-9);
+}
+
+TEST(keyframe, full_mode_lands_on_keyframes_and_beats_forward_and_paper) {
+  const Model m = standard_human(1.75);
+  const Camera cam = look_at(Vec3(0.7, -3.4, 1.15), Vec3(0, 0, 0.95), 330, 320, 240);
+  const int F = 21;
+  std::vector<Pose> truth;
+  for (int t = 0; t < F; ++t) truth.push_back(swing(m, getenv("REV") ? F - 1 - t : t));
+  Clip clip(render_clip(temp_dir("keyframe"), m, truth, {cam}, 0.015));
+  auto run = [&](bool keys, KeyframeMode mode) {
+    TrackInput in;
+    in.model = &m;
+    in.clip = &clip;
+    in.cameras = {cam};
+    in.keyframes[0] = truth[0];
+    if (keys) in.keyframes[F - 1] = truth[F - 1];
+    in.last_frame = F - 1;
+    TrackSettings s;
+    s.points_per_pixel = 0.25;
+    s.mode = mode;
+    if (getenv("ANCHOR")) s.anchor_weight = atof(getenv("ANCHOR"));
+    if (getenv("SMOOTH")) s.smoothness = atof(getenv("SMOOTH"));
+    if (getenv("FULLIT")) s.full_iterations = atoi(getenv("FULLIT"));
+    if (getenv("INITLEV")) s.init_level = atoi(getenv("INITLEV"));
+    if (getenv("INITIT")) s.init_iterations = atoi(getenv("INITIT"));
+    TrackRun out;
+    out.r = track(in, s);
+    for (int t = 0; t < F; ++t) out.err.push_back(landmark_px_error(m, cam, out.r.poses[t], truth[t]));
+    return out;
+  };
+  if (getenv("BACK")) {
+    TrackInput in;
+    in.model = &m;
+    in.clip = &clip;
+    in.cameras = {cam};
+    in.keyframes[F - 1] = truth[F - 1];
+    in.first_frame = 0;
+    in.last_frame = F - 1;
+    TrackSettings s;
+    s.points_per_pixel = 0.25;
+    if (getenv("INITLEV")) { s.pyramid_levels = 4; }
+    TrackResult r = track(in, s);
+    for (int t = 0; t < F; ++t) std::printf("  back %d: %.2f px\n", t, landmark_px_error(m, cam, r.poses[t], truth[t]));
+  }
+  const TrackRun fwd = run(false, KeyframeMode::Full), full = run(true, KeyframeMode::Full),
+            paper = run(true, KeyframeMode::Paper);
+  ASSERT_EQ(fwd.r.status, TrackStatus::Ok) << fwd.r.error;
+  ASSERT_EQ(full.r.status, TrackStatus::Ok) << full.r.error;
+  ASSERT_EQ(paper.r.status, TrackStatus::Ok) << paper.r.error;
+  double interp = 0;
+  for (int t = 0; t < F; ++t)
+    interp += landmark_px_error(m, cam, integrate(m, truth[0], (double(t) / (F - 1)) * difference(m, truth[0], truth[F - 1])),
+                                truth[t]) / F;
+  std::printf("mean landmark error: interpolation %.2f px, forward %.2f px, paper %.2f px, full %.2f px "
+              "(last frame: forward %.2f, paper %.2f, full %.2f)\n",
+              interp, fwd.mean(), paper.mean(), full.mean(), fwd.err.back(), paper.err.back(), full.err.back());
+  if (getenv("REENACT_VERBOSE"))
+    for (int t = 0; t < F; ++t) std::printf("  %d: fwd %.2f paper %.2f full %.2f\n", t, fwd.err[t], paper.err[t], full.err[t]);
+  // Keyframes land exactly.
+  EXPECT_LT(difference(m, full.r.poses[F - 1], truth[F - 1]).norm(), 1e-9);
+  EXPECT_LT(difference(m, paper.r.poses[F - 1], truth[F - 1]).norm(), 1e-9);
+  EXPECT_LT(difference(m, full.r.poses[0], truth[0]).norm(), 1e-9);
+  // Drift: the full solve is better than tracking forward alone and than the paper's method.
+  EXPECT_LT(full.mean(), 0.8 * fwd.mean());
+  EXPECT_LT(full.mean(), paper.mean());
+  EXPECT_LT(full.mean(), 0.5 * interp);
+  for (int t = 1; t + 1 < F; ++t) EXPECT_GT(full.r.points[t], 50) << t;
+}
+
+TEST(keyframe, weighted_keyframes_pull_toward_the_keyframe) {
+  const Model m = standard_human(1.75);
+  const Camera cam = look_at(Vec3(0.7, -3.4, 1.15), Vec3(0, 0, 0.95), 330, 320, 240);
+  const int F = 9;
+  std::vector<Pose> truth;
+  for (int t = 0; t < F; ++t) truth.push_back(swing(m, t));
+  Clip clip(render_clip(temp_dir("keyframe_w"), m, truth, {cam}, 0.0));
+  // The end keyframe is deliberately off by 0.2 rad at the elbow: a weighted keyframe is a pull,
+  // not an equality, so the image keeps part of its say.
+  Pose wrong = truth[F - 1];
+  wrong.rotations[m.segment_index("forearm.R")] = wrong.rotations[m.segment_index("forearm.R")] * quat_exp(Vec3(0.2, 0, 0));
+  TrackInput in;
+  in.model = &m;
+  in.clip = &clip;
+  in.cameras = {cam};
+  in.keyframes[0] = truth[0];
+  in.keyframes[F - 1] = wrong;
+  TrackSettings s;
+  s.points_per_pixel = 0.25;
+  s.keyframe_weight = 1e-2;
+  FrameTracker tracker(m, s);
+  const Stretch st = solve_interval_full(in, s, tracker, 0, F - 1, truth[0], wrong, nullptr, {});
+  ASSERT_EQ(int(st.poses.size()), F);
+  const double to_key = difference(m, st.poses[F - 1], wrong).norm();
+  const double to_truth = difference(m, st.poses[F - 1], truth[F - 1]).norm();
+  std::printf("weighted keyframe: %.3f rad from the keyframe, %.3f from the truth\n", to_key, to_truth);
+  EXPECT_GT(to_key, 1e-3);     // not an equality...
+  EXPECT_LT(to_key, to_truth);  // ...but a pull toward the keyframe
+}
