@@ -200,6 +200,21 @@ class Modify(unittest.TestCase):
         self.assertGreater(np.linalg.norm(pa[:, :2] - pb[:, :2], axis=1).min(), 0.6)
         del mid, quat
 
+    def test_potential_field_goes_round_a_prop(self):
+        m = self.motion
+        a, _ = _armature("A", m, "walkA")
+        mid = 0.5 * (m.root_translation[0] + m.root_translation[-1])
+        bpy.ops.mesh.primitive_cylinder_add(radius=0.3, depth=1.0, location=(mid[0] + 0.05, mid[1], 0.5))
+        post = bpy.context.active_object
+        self._select(a)
+        post.select_set(True)
+        self.assertEqual(bpy.ops.reenact.potential_field(mode='AVOID', radius=0.3, prop_radius=0.3), {'FINISHED'})
+        frames = np.arange(1, a.animation_data.action.frame_range[1] + 1)
+        p = _world_heads(a, "Hips", frames)
+        d = np.linalg.norm(p[:, :2] - np.array(post.location)[:2], axis=1)
+        self.assertGreater(d.min(), 0.6)
+        self.assertLess(np.linalg.norm(p[-1, :2] - m.root_translation[-1, :2]), 0.1)  # still arrives
+
     def test_join_a_keyframed_fall(self):
         from reenact import ops_modify
         from reenact.core import quat
