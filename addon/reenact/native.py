@@ -22,10 +22,12 @@ def _load():
         return
     # OpenCV falls back to GStreamer for a file FFmpeg declines; on a corrupt clip GStreamer
     # prints screens of CRITICAL lines that would bury our one-line error naming the file.
-    # OpenCV's own log lines (a backend probing a bad file) likewise; --debug keeps them.
+    # OpenCV's and FFmpeg's own log lines (a backend probing a bad file: "moov atom not
+    # found") likewise; --debug keeps them.
     os.environ.setdefault("OPENCV_VIDEOIO_PRIORITY_GSTREAMER", "0")
     if not os.environ.get("REENACT_DEBUG"):
         os.environ.setdefault("OPENCV_LOG_LEVEL", "SILENT")
+        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
     try:
         from . import _native  # noqa: WPS433 (the one place it is imported)
 
