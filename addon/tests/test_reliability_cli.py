@@ -245,11 +245,6 @@ def test_bvh_missing_and_binary(tmp_path):
 
 # -- film clips: `./reenact track --clip FILE` names the clip before anything else --------
 
-def _track_built():
-    rc, out, err = run_cli("track", "--help")
-    return rc == 0 and "--clip" in out
-
-
 def _bad_clips(folder):
     folder.mkdir(exist_ok=True)
     rng = random.Random(7)
@@ -272,13 +267,12 @@ def _bad_clips(folder):
 
 
 def test_track_bad_clip_named_first(tmp_path):
-    if not _track_built():
-        pytest.xfail("`./reenact track --clip` is not built yet (Blender workflow area)")
     for case, clip in _bad_clips(tmp_path / "clips").items():
         # Everything else is wrong too (no shot, no model): the clip must be named first.
-        rc, _, err = run_cli("track", "--clip", clip, "--out", tmp_path / "o.blend", bootstrap=True)
+        rc, _, err = run_cli("track", "--clip", clip, "--alignment", tmp_path / "absent.json",
+                             "--json", tmp_path / "o.json", bootstrap=True)
         line = assert_one_line_error(rc, err, clip.name, progress_ok=True)
-        assert line.index(clip.name) < 40, f"{case}: the clip is not what the error starts with: {line}"
+        assert line.removeprefix("reenact: error: ").startswith(str(clip)), f"{case}: not named first: {line}"
 
 
 # -- Blender-side failures (one Blender run each) -----------------------------------------
