@@ -78,7 +78,7 @@ def render(source, out_dir, a, b, samples, width, height):
     comp.apply_render_settings(scene, resolution=(width, height) if width > 0 else None,
                                samples=samples if samples > 0 else None, output=out_dir)
     os.makedirs(out_dir, exist_ok=True)
-    done, skipped = [], []
+    done, skipped, times = [], [], []
     total = b - a + 1
     for i, frame in enumerate(range(a, b + 1)):
         final = os.path.join(out_dir, f"frame_{frame:04d}.png")
@@ -96,7 +96,10 @@ def render(source, out_dir, a, b, samples, width, height):
             raise RuntimeError(f"frame {frame}: Blender wrote no image to {tmp}")
         os.replace(tmp, final)
         done.append(frame)
-        _say(f"frame {frame} ({i + 1}/{total}) rendered in {time.monotonic() - t0:.1f}s")
+        times.append(time.monotonic() - t0)
+        left = sum(times) / len(times) * (total - i - 1)
+        _say(f"frame {frame} ({i + 1}/{total}) rendered in {times[-1]:.1f}s"
+             + (f", about {left:.0f}s left" if i + 1 < total else ""))
     return {"frames": [a, b], "rendered": done, "skipped": skipped, "fps": scene.render.fps / scene.render.fps_base,
             "resolution": [scene.render.resolution_x, scene.render.resolution_y],
             "samples": scene.cycles.samples, "denoising": scene.cycles.use_denoising}
