@@ -134,7 +134,7 @@ def run(args):
         "modify": [
             {"op": "chase", "character": "monster", "target": "heroine", "frames": [1, 126], "k": 1.0},
             {"op": "chase", "character": "monster", "target": "heroine", "frames": [189, 300], "k": 1.0},
-            {"op": "feet", "character": "monster"},
+            {"op": "feet", "character": "monster", "keep": [[132, 188]]},
             {"op": "feet", "character": "heroine"},
         ],
         "stage": {"sky": [0.55, 0.63, 0.75], "sky_strength": 0.45, "floor": [0.26, 0.26, 0.24]},

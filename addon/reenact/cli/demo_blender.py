@@ -137,6 +137,31 @@ def bake_timeline(context, obj, frames):
     return action
 
 
+def keep_ranges(obj, source, fixed, ranges, blend=4):
+    """`fixed` with the frames in `ranges` taken back from `source` (a keyframed stretch the
+    animator placed by hand, e.g. the fall), faded over `blend` frames at both ends."""
+    from reenact import ops_modify
+    from reenact.core import quat
+
+    a = ops_modify.motion_from_action(obj, source)
+    b = ops_modify.motion_from_action(obj, fixed)
+    frames = b.frame_start + np.arange(b.n_frames)
+    w = np.zeros(len(frames))
+    for lo, hi in ranges:
+        inside = np.clip(np.minimum(frames - (lo - blend), (hi + blend) - frames) / max(1, blend), 0.0, 1.0)
+        w = np.maximum(w, inside)
+    w = w * w * (3 - 2 * w)
+    ia = np.clip(frames - a.frame_start, 0, a.n_frames - 1)
+    rot = quat.slerp(b.rotations, a.rotations[ia], np.broadcast_to(w[:, None], b.rotations.shape[:2]))
+    root = (1 - w[:, None]) * b.root_translation + w[:, None] * a.root_translation[ia]
+    out = b.copy(rotations=rot, root_translation=root)
+    keep = fixed.get("reenact_foot_slide_cm")
+    new = ops_modify.write_action(obj, fixed, out, "kept")
+    if keep is not None:
+        new["reenact_foot_slide_cm"] = list(keep)
+    return new
+
+
 def run_operator(context, obj, op, **kw):
     view_layer = context.view_layer
     for o in view_layer.objects:
@@ -162,9 +187,15 @@ def root_path(context, obj, frames):
 
 def main():
     argv = sys.argv[sys.argv.index("--") + 1:]
-    job_path, result_path = argv[0], argv[1]
+    job_path = argv[0]
     with open(job_path) as f:
         job = json.load(f)
+    return run_job(job, job_path)
+
+
+def run_job(job, job_path="<job>"):
+    """Libraries, compose, looks, bake, modifications, measures, interference, render settings,
+    save: the whole Blender side of the demo for one job dict. Returns the report dict."""
     t = {}
     t0 = time.monotonic()
     context = bpy.context
@@ -198,8 +229,16 @@ def main():
             run_operator(context, obj, bpy.ops.reenact.potential_field, mode='AVOID',
                          frame_start=m["frames"][0], frame_end=m["frames"][1], strength=m.get("k", 1.0),
                          radius=m.get("radius", 0.35))
+        elif m["op"] == "feet" and m.get("keep"):
+            source = obj.animation_data.action
+            run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=False,
+                         use_scene_constraints=False)
+            keep_ranges(obj, source, obj.animation_data.action, m["keep"], m.get("blend", 4))
         elif m["op"] == "feet":
-            run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=True, floor_height=0.0,
+            # the actions already stand on z = 0 (tracked floor); contacts are detected from foot
+            # height and speed (the robot rig has no toe joint, so "Move to Floor" would put the
+            # ankles, not the soles, on the floor)
+            run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=False,
                          use_scene_constraints=False)
         else:
             raise ValueError(f"{job_path}: modify: unknown op '{m['op']}'")

@@ -19,10 +19,12 @@ import time
 
 import numpy as np
 
-from .common import OUT_DIR, ROOT, ReenactError, log
+from .common import ReenactError, log
 
+# the repository, also when the add-on is imported through Blender's scripts-folder symlink
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__)))))
 SCENE_DIR = os.path.join(ROOT, "sample_scenes", "monster_and_heroine")
-WORK = os.path.join(OUT_DIR, "demo")
+WORK = os.path.join(ROOT, "out", "demo")
 CACHE = os.path.join(WORK, "cache")
 SCENE_FPS = 24.0
 

@@ -1,0 +1,103 @@
+"""The demo's steps outside Blender (cli/demo_steps.py) on the sample scene's own files: the vtest
+alignment from the 2D joint markers, floor placement, resampling, retargeting, keyframed actions."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from reenact import native
+
+pytestmark = pytest.mark.skipif(not native.available(), reason="native module not built")
+
+VTEST = "/usr/share/doc/opencv-doc/examples/data/vtest.avi"
+
+
+def _steps():
+    from reenact.cli import demo_steps as D
+    return D
+
+
+def _joints(model, pose):
+    from reenact.core import trackjob as TJ
+    N = TJ._n()
+    names, P = N.joint_positions(model, TJ.to_native_pose(model, pose))
+    return dict(zip(names, np.asarray(P)))
+
+
+@pytest.mark.skipif(not os.path.exists(VTEST), reason="vtest.avi absent (Debian opencv-doc)")
+def test_vtest_markers_align_onto_the_floor_facing_the_walk():
+    D = _steps()
+    from reenact.core import trackjob as TJ
+    S = D.SCENE_DIR
+    shot = D.walk_shot(os.path.join(S, "vtest_walk.align.json"), os.path.join(S, "vtest_walk.constraints.json"))
+    assert [k["frame"] for k in shot["keyframes"]] == [1, 8, 15, 22]
+    model = TJ.native_model(shot["model"])
+    cam = TJ.native_camera(shot["camera"], shot["camera"]["cam_from_world"])
+    with open(os.path.join(S, "vtest_walk.align.json")) as f:
+        markers = {m["frame"]: m["joints"] for m in json.load(f)["markers"]}
+    for k in shot["keyframes"]:
+        assert k["aligned_error_px"] < 2.0
+        px = TJ.project_joints(model, cam, TJ.to_native_pose(model, k))
+        err = [np.hypot(*(np.asarray(px[j]) - xy)) for j, xy in markers[k["frame"]].items()]
+        assert np.median(err) < 4.0, (k["frame"], err)   # the floor slide keeps the fit close
+        J = _joints(model, k)
+        lowest = min(J["left_toe"][2], J["right_toe"][2], J["left_ankle"][2] - 0.06, J["right_ankle"][2] - 0.06)
+        assert abs(lowest) < 1e-6
+        assert 1.55 < J["head_top"][2] < 1.85          # upright, not lying along the view ray
+    # he walks right to left in the image = -X in this camera's world; the straight-walk
+    # constraint got that direction
+    xs = [k["root_translation"][0] for k in shot["keyframes"]]
+    assert all(b < a for a, b in zip(xs, xs[1:]))
+    walk = next(c for c in shot["constraints"] if c["type"] == "straight_walk")
+    assert walk["direction"][0] < -0.95
+
+
+def test_resample_keeps_the_ends_and_counts_frames():
+    D = _steps()
+    frames = [{"root_translation": [float(i), 0, 1], "rotations": {"pelvis": [1, 0, 0, 0]}} for i in range(22)]
+    out = D.resample(frames, 10.0, 24.0)
+    assert len(out) == 51                         # 2.1 s at 24 fps
+    assert out[0]["root_translation"][0] == 0.0
+    assert abs(out[24]["root_translation"][0] - 10.0) < 1e-9
+
+
+def test_retarget_keeps_world_directions_and_scales_the_root():
+    D = _steps()
+    from reenact.core import trackjob as TJ
+    N = TJ._n()
+    fall, _ = D.keyframed(os.path.join(D.SCENE_DIR, "fall.keyframes.json"), 1.78)
+    big = D.retarget(fall, None, 1.78, 2.1)
+    m_src, m_dst = N.standard_human(1.78), N.standard_human(2.1)
+    for i in (0, 20, 40):
+        a, b = _joints(m_src, fall[i]), _joints(m_dst, big[i])
+        for j0, j1 in (("left_hip", "left_knee"), ("neck", "head_top"), ("right_shoulder", "right_elbow")):
+            u = (a[j1] - a[j0]) / np.linalg.norm(a[j1] - a[j0])
+            v = (b[j1] - b[j0]) / np.linalg.norm(b[j1] - b[j0])
+            assert u @ v > 0.999
+        assert abs(b["pelvis"][2] / a["pelvis"][2] - 2.1 / 1.78) < 0.05
+
+
+def test_fall_keyframes_hit_the_keys_and_keep_the_feet_near_the_floor():
+    D = _steps()
+    from reenact.core import trackjob as TJ
+    N = TJ._n()
+    poses, spec = D.keyframed(os.path.join(D.SCENE_DIR, "fall.keyframes.json"), 2.1)
+    assert len(poses) == spec["keys"][-1]["frame"] + 1
+    m = N.standard_human(2.1)
+    lows = []
+    for p in poses:
+        J = _joints(m, p)
+        lows.append(min(J["left_toe"][2], J["right_toe"][2], J["left_ankle"][2], J["right_ankle"][2]))
+    assert min(lows) > -0.15            # the foot-contact pass plants what is left
+    J = _joints(m, poses[24])           # sitting on the floor
+    assert J["pelvis"][2] < 0.35
+
+
+def test_bad_keyframe_file_names_the_segment(tmp_path):
+    D = _steps()
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"keys": [{"frame": 0}, {"frame": 5, "rotations": {"tail": [0, 0, 10]}}]}))
+    with pytest.raises(Exception) as e:
+        D.keyframed(str(bad), 1.75)
+    assert "tail" in str(e.value) and "bad.json" in str(e.value)
