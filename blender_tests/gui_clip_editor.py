@@ -109,14 +109,44 @@ def _restore_panels():
         except RuntimeError as exc:
             print(f"reenact: gui test: could not frame the {area.type}: {exc}")
         area.tag_redraw()
-    # Track Actor as the button runs it: modal, the tracker on a thread, a timer polling it
+    # Track Actor as the button runs it (modal, the tracker on a thread, a timer polling it),
+    # first cancelled with Esc at once ("keep nothing"), then run to the end
+    robot = bpy.data.objects["Robot"]
+    STATE["action_before"] = robot.animation_data.action.name if robot.animation_data and \
+        robot.animation_data.action else None
+    STATE["actions_before"] = len(bpy.data.actions)
+    STATE["cancel_invoke"] = _invoke_track(on_cancel='DISCARD')
+    ui = next(r for r in STATE["clip_area"].regions if r.type == 'WINDOW')
+    window.event_simulate(type='ESC', value='PRESS', x=ui.x + 20, y=ui.y + 20)
+    window.event_simulate(type='ESC', value='RELEASE', x=ui.x + 20, y=ui.y + 20)
+    STATE["waited"] = 0.0
+    bpy.app.timers.register(_wait_for_cancel, first_interval=0.5)
+    return None
+
+
+def _invoke_track(**kw):
     try:
+        window = bpy.context.window_manager.windows[0]
         area = STATE["clip_area"]
         region = next(r for r in area.regions if r.type == 'WINDOW')
         with bpy.context.temp_override(window=window, area=area, region=region):
-            STATE["track_invoke"] = bpy.ops.reenact.track_actor('INVOKE_DEFAULT', save_library=False)
+            return bpy.ops.reenact.track_actor('INVOKE_DEFAULT', save_library=False, **kw)
     except Exception as exc:  # noqa: BLE001
         STATE["error"] = f"track: {exc!r}"
+        return None
+
+
+def _wait_for_cancel():
+    state = bpy.context.window_manager.reenact_track
+    STATE["waited"] += 0.5
+    if state.running and STATE["waited"] < 120:
+        return 0.5
+    robot = bpy.data.objects["Robot"]
+    STATE["cancel_status"] = state.status
+    STATE["action_after_cancel"] = robot.animation_data.action.name if robot.animation_data and \
+        robot.animation_data.action else None
+    STATE["actions_after_cancel"] = len(bpy.data.actions)
+    STATE["track_invoke"] = _invoke_track()
     STATE["waited"] = 0.0
     bpy.app.timers.register(_wait_for_track, first_interval=0.5)
     return None
@@ -183,6 +213,12 @@ class ClipEditorScreenshot(unittest.TestCase):
         action = robot.animation_data.action
         self.assertTrue(action.get("reenact_tracked"))
         self.assertEqual(len(action["reenact"]["residuals"]), 24)
+
+    def test_esc_cancel_keeps_nothing(self):
+        self.assertEqual(STATE.get("cancel_invoke"), {'RUNNING_MODAL'})
+        self.assertIn("cancelled", STATE.get("cancel_status", ""))
+        self.assertEqual(STATE.get("action_after_cancel"), STATE.get("action_before"))
+        self.assertEqual(STATE.get("actions_after_cancel"), STATE.get("actions_before"))
 
     def test_screenshot_saved(self):
         self.assertNotIn("error", STATE, STATE.get("error"))
