@@ -88,7 +88,9 @@ def _run_files(args):
     try:
         result = trackjob.track(shot, rng, progress=progress)
     except (ValueError, RuntimeError, IndexError) as exc:
-        raise ReenactError(f"{args.alignment}: {str(exc).splitlines()[0]}") from None
+        msg = str(exc).splitlines()[0]
+        named = clip_path in msg or args.alignment in msg
+        raise ReenactError(msg if named else f"{args.alignment}: {msg}") from None
     seconds = time.monotonic() - t0
     frames = result["frames"]
     res = [f["residual"] for f in frames if f["residual"] == f["residual"]]
