@@ -180,13 +180,11 @@ class Modify(unittest.TestCase):
         self.assertAlmostEqual(obj.pose.bones["UpperArm_R"].rotation_quaternion[1], orig.evaluate(1), places=5)
 
     def test_potential_field_avoids_the_other_walker(self):
-        from reenact.core import quat
-        from reenact.core.warp import align_to
         from reenact.core.motion import heading
+        from reenact.core.warp import align_to
 
         m = self.motion
         a, _ = _armature("A", m, "walkA")
-        mid = 0.5 * (m.root_translation[0] + m.root_translation[-1])
         # B: the same walk turned round, starting where A ends: head-on
         b_motion = align_to(m, 0, m.root_translation[-1] + [0.05, 0, 0], heading(m)[0] + np.pi)
         b, _ = _armature("B", b_motion, "walkB")
@@ -198,7 +196,6 @@ class Modify(unittest.TestCase):
         self.assertEqual(a.animation_data.action.name, "walkA.avoid")
         pa = _world_heads(a, "Hips", frames)
         self.assertGreater(np.linalg.norm(pa[:, :2] - pb[:, :2], axis=1).min(), 0.6)
-        del mid, quat
 
     def test_potential_field_goes_round_a_prop(self):
         m = self.motion

@@ -2,7 +2,6 @@
 import numpy as np
 import pytest
 
-from reenact.core import quat
 from reenact.core.motion import gaussian_lowpass, heading
 from reenact.core.potential import Agent, Prop, apply_path, bend_paths
 

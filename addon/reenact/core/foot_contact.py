@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import quat
-from .motion import find_legs, forward_kinematics, gaussian_lowpass, local_from_world
+from .motion import find_legs, local_from_world
 
 
 @dataclass

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import quat
-from .motion import gaussian_lowpass, heading
+from .motion import gaussian_lowpass
 
 
 @dataclass

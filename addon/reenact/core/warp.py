@@ -122,7 +122,6 @@ def warp(motion, edits=(), anchors=(), time_pairs=(), path_aware=True):
     them, held constant beyond the outer ones. time_pairs: (output frame, source frame) pairs
     of the time warp g. Returns a new Motion; `motion` is not changed."""
     skel = motion.skeleton
-    n = len(skel)
     g = time_warp(time_pairs, motion.n_frames)
     base = motion.sample(g)
     f = base.n_frames
