@@ -166,6 +166,39 @@ position = [0, 3, 0]
         self.assertGreater(forward.dot((Vector((0, 0, 1)) - Vector((0, -8, 2))).normalized()), 0.999)
 
 
+class RigFromBlend(unittest.TestCase):
+    def test_rig_appended_from_a_blend_plays_its_schedule(self):
+        import _characters as C
+
+        d = os.path.join(OUT, "rig_blend")
+        shutil.rmtree(d, ignore_errors=True)
+        os.makedirs(d)
+        C.reset_file()
+        rig = C.make_character("Puppet")
+        body = bpy.data.objects.new("Puppet body", bpy.data.meshes.new("body"))
+        bpy.context.scene.collection.objects.link(body)
+        body.parent = rig
+        bpy.data.libraries.write(os.path.join(d, "rigs.blend"), {rig, body}, fake_user=True)
+        acts = C.make_actions()
+        from reenact import library
+        for a in acts.values():
+            library.save_action(a, os.path.join(d, "acts.blend"))
+        with open(os.path.join(d, "p.schedule"), "w") as f:
+            f.write("1 walk\n25 turn blend=2\n")
+        with open(os.path.join(d, "scene.toml"), "w") as f:
+            f.write('[[characters]]\nname = "puppet"\nrig = {blend = "rigs.blend", object = "Puppet"}\n'
+                    'library = "acts.blend"\nschedule = "p.schedule"\nposition = [1, 2, 0]\n')
+        C.reset_file()
+        summary = compose.compose_file(os.path.join(d, "scene.toml"))
+        self.assertEqual(summary["characters"], {"puppet": 2})
+        obj = bpy.data.objects["puppet"]
+        self.assertEqual(obj.type, 'ARMATURE')
+        self.assertEqual([c.name for c in obj.children], ["Puppet body"])
+        self.assertEqual(tuple(obj.location), (1.0, 2.0, 0.0))
+        end = C.root_world(obj, 45)
+        self.assertAlmostEqual(end.y, 2.0 - 1.0, delta=0.02)  # 1 m of walk along -Y
+
+
 class BadScenes(unittest.TestCase):
     def test_unknown_action_changes_nothing(self):
         d = _copy_sample("unknown_action")
