@@ -6,13 +6,11 @@ namespace py = pybind11;
 void wrap_foundation(py::module_& m);
 void wrap_body(py::module_& m);
 void wrap_track(py::module_& m);
-void wrap_motion(py::module_& m);
 
 PYBIND11_MODULE(_native, m) {
-  m.doc() = "reenact native core: robot model, tracker, motion tools";
+  m.doc() = "reenact native core: robot model and tracker";
   m.attr("python_version") = REENACT_PYTHON_VERSION;
   wrap_foundation(m);
   wrap_body(m);
   wrap_track(m);
-  wrap_motion(m);
 }
