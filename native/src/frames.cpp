@@ -51,13 +51,23 @@ FramePyramid build_pyramid(const cv::Mat& grey, int levels, double blur_sigma) {
       image = down;
       scale *= 0.5;
     }
-    cv::Mat gx, gy;
-    // Sobel 3x3 / 8 is the derivative per pixel of a smoothed image.
-    cv::Sobel(image, gx, CV_32F, 1, 0, 3, 1.0 / 8.0, 0.0, cv::BORDER_REPLICATE);
-    cv::Sobel(image, gy, CV_32F, 0, 1, 3, 1.0 / 8.0, 0.0, cv::BORDER_REPLICATE);
+    // Central differences of the smoothed image, written straight into the interleaved
+    // (E, E_X, E_Y) buffer: one pass instead of two filters and a merge.
     ImageLevel level;
-    cv::Mat planes[3] = {image, gx, gy};
-    cv::merge(planes, 3, level.data);
+    level.data.create(image.rows, image.cols, CV_32FC3);
+    const int w = image.cols, h = image.rows;
+    for (int y = 0; y < h; ++y) {
+      const float* up = image.ptr<float>(std::max(y - 1, 0));
+      const float* row = image.ptr<float>(y);
+      const float* dn = image.ptr<float>(std::min(y + 1, h - 1));
+      float* out = level.data.ptr<float>(y);
+      for (int x = 0; x < w; ++x) {
+        const int xl = x > 0 ? x - 1 : 0, xr = x + 1 < w ? x + 1 : w - 1;
+        out[3 * x] = row[x];
+        out[3 * x + 1] = (row[xr] - row[xl]) / float(xr - xl);
+        out[3 * x + 2] = (dn[x] - up[x]) / float(std::min(y + 1, h - 1) - std::max(y - 1, 0));
+      }
+    }
     level.width = image.cols;
     level.height = image.rows;
     level.scale = scale;

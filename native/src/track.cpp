@@ -174,6 +174,9 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
     }
     if (n < 8) continue;
     double k_tukey = -1, cost_best = std::numeric_limits<double>::infinity();
+    // With hard scene constraints each step is a projected (KKT) step; the photometric cost alone
+    // cannot judge it, so no step is rejected and the last iterate is kept.
+    bool constrained = false;
     Pose best = cur;
     VecX delta_best;
     MatX H_best;
@@ -206,7 +209,7 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
         }
       }
       const double cost = tukey_cost(r_, valid, n, k_tukey);
-      if (cost > cost_best && it > 0) {
+      if (cost > cost_best && it > 0 && !constrained) {
         // Step rejected: back to the best pose, more damping, re-solve the stored system.
         cur = best;
         lambda *= 6;
@@ -296,6 +299,7 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
             ++k;
           }
         d = solve_equality_constrained(Hl, g, D, e);
+        constrained = true;
       } else {
         d = Hl.ldlt().solve(g);
       }
@@ -306,7 +310,7 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
         it = iters - 1;  // converged: one last evaluation
       }
     }
-    cur = best;
+    if (!constrained) cur = best;
   }
   out.pose = cur;
   out.qdot = difference(model_, pose_src, cur);

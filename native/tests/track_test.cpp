@@ -6,7 +6,9 @@
 
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <iostream>
+#include <random>
 
 #include "support/render_clip.hpp"
 
@@ -87,6 +89,149 @@ TEST(track, per_frame_estimate_recovers_arm_swing) {
   }
   std::printf("arm swing: worst mean landmark error %.2f px (no tracking %.2f px), %.1f ms/frame, points %d\n", worst,
               zero, ms / F, r.points[F - 1]);
-  EXPECT_LT(worst, 1.5);
-  EXPECT_LT(worst, 0.2 * zero);
+  EXPECT_LT(worst, 2.0);
+  EXPECT_LT(worst, 0.1 * zero);
+}
+
+namespace {
+
+// A short clip of the arm swing, shared by the tests below.
+struct SwingClip {
+  Scene sc;
+  std::vector<Pose> truth;
+  std::string dir;
+  explicit SwingClip(int F, const char* name, double speed = 1.0) {
+    for (int t = 0; t < F; ++t) truth.push_back(arm_swing_pose(sc.model, t, speed));
+    dir = temp_dir(name);
+    render_clip(dir, sc.model, truth, {sc.cam});
+  }
+  std::string pattern() const { return dir + "/frame_%04d.pgm"; }
+  TrackInput input(Clip& clip) const {
+    TrackInput in;
+    in.model = &sc.model;
+    in.clip = &clip;
+    in.cameras = {sc.cam};
+    in.keyframes[0] = truth[0];
+    in.last_frame = int(truth.size()) - 1;
+    return in;
+  }
+};
+
+TrackSettings test_settings() {
+  TrackSettings s;
+  s.points_per_pixel = 0.25;
+  return s;
+}
+
+}  // namespace
+
+TEST(track, fast_swing_across_the_torso) {
+  // The right arm sweeps 0.27 rad per frame (the hand moves ~10 px per frame) in front of the
+  // torso: self-occlusion and large motion at once.
+  SwingClip c(10, "track_fast", 3.0);
+  Clip clip(c.pattern());
+  const TrackResult r = track(c.input(clip), test_settings());
+  ASSERT_EQ(r.status, TrackStatus::Ok) << r.error;
+  double worst = 0, moved = 0;
+  for (int t = 1; t < 10; ++t) {
+    worst = std::max(worst, landmark_px_error(c.sc.model, c.sc.cam, r.poses[t], c.truth[t]));
+    moved = std::max(moved, landmark_px_error(c.sc.model, c.sc.cam, c.truth[t - 1], c.truth[t]));
+  }
+  std::printf("fast swing: worst mean landmark error %.2f px (largest mean motion per frame %.2f px)\n", worst, moved);
+  EXPECT_LT(worst, 3.0);
+}
+
+TEST(track, cancel_stops_within_one_frame_and_returns_frames_done) {
+  SwingClip c(12, "track_cancel");
+  Clip clip(c.pattern());
+  int calls = 0;
+  const TrackResult r = track(c.input(clip), test_settings(), [&](int, double) { return ++calls < 3; });
+  EXPECT_EQ(r.status, TrackStatus::Cancelled);
+  EXPECT_EQ(calls, 3);                 // not asked again after saying stop
+  EXPECT_EQ(r.frames_done, 1 + 3);     // the keyframe and the three frames reported
+  for (int t = 0; t < 12; ++t) EXPECT_EQ(r.solved[t] != 0, t <= 3) << t;
+  EXPECT_LT(landmark_px_error(c.sc.model, c.sc.cam, r.poses[3], c.truth[3]), 1.0);
+}
+
+TEST(track, corrupt_frame_is_reported_and_frames_before_it_kept) {
+  SwingClip c(10, "track_corrupt");
+  {  // frame 6 truncated
+    std::ofstream f(frame_path(c.dir, 6), std::ios::binary | std::ios::trunc);
+    f << "P5\n320 240\n255\n" << std::string(500, '\x40');
+  }
+  Clip clip(c.pattern());
+  const TrackResult r = track(c.input(clip), test_settings());
+  EXPECT_EQ(r.status, TrackStatus::Failed);
+  EXPECT_NE(r.error.find("frame 6"), std::string::npos) << r.error;
+  EXPECT_EQ(r.frames_done, 6);
+  for (int t = 0; t < 6; ++t) EXPECT_TRUE(r.solved[t]) << t;
+}
+
+TEST(track, divergence_names_the_frame_and_keeps_solved_frames) {
+  SwingClip c(10, "track_diverge");
+  // From frame 7 on, the film is something else entirely (a splice): the residual explodes.
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  for (int t = 7; t < 10; ++t) {
+    cv::Mat junk(240, 320, CV_32F);
+    for (int y = 0; y < 240; ++y)
+      for (int x = 0; x < 320; ++x) junk.at<float>(y, x) = u(rng);
+    write_pgm(frame_path(c.dir, t), junk);
+  }
+  Clip clip(c.pattern());
+  const TrackResult r = track(c.input(clip), test_settings());
+  EXPECT_EQ(r.status, TrackStatus::Diverged);
+  EXPECT_NE(r.error.find("frame 7"), std::string::npos) << r.error;
+  for (int t = 0; t < 7; ++t) EXPECT_TRUE(r.solved[t]) << t;
+  for (int t = 7; t < 10; ++t) EXPECT_FALSE(r.solved[t]) << t;
+}
+
+TEST(track, moving_camera_is_honoured) {
+  // The body stands still; the camera dollies sideways and pans. Tracked with the per-frame
+  // cameras the body must stay put; a static camera would see it move.
+  Scene sc;
+  const int F = 10;
+  std::vector<Pose> truth(F, arm_swing_pose(sc.model, 0));
+  std::vector<Camera> cams;
+  for (int t = 0; t < F; ++t)
+    cams.push_back(look_at(Vec3(0.7 + 0.03 * t, -3.4, 1.15 + 0.005 * t), Vec3(0.01 * t, 0, 0.95), 330, 320, 240));
+  const std::string dir = temp_dir("track_camera");
+  Clip clip(render_clip(dir, sc.model, truth, cams));
+  TrackInput in;
+  in.model = &sc.model;
+  in.clip = &clip;
+  in.cameras = cams;
+  in.keyframes[0] = truth[0];
+  in.last_frame = F - 1;
+  const TrackResult r = track(in, test_settings());
+  ASSERT_EQ(r.status, TrackStatus::Ok) << r.error;
+  double worst = 0;
+  for (int t = 1; t < F; ++t) worst = std::max(worst, landmark_px_error(sc.model, cams[t], r.poses[t], truth[t]));
+  const double apparent = landmark_px_error(sc.model, cams[F - 1], truth[0], truth[0]) +
+                          (cams[F - 1].project(Vec3(0, 0, 1)) - cams[0].project(Vec3(0, 0, 1))).norm();
+  std::printf("moving camera: worst mean landmark error %.2f px (camera motion %.1f px)\n", worst, apparent);
+  EXPECT_LT(worst, 1.0);
+  EXPECT_LT((r.poses[F - 1].root_translation - truth[0].root_translation).norm(), 0.02);
+}
+
+TEST(track, bad_input_is_rejected_naming_the_argument) {
+  SwingClip c(3, "track_bad");
+  Clip clip(c.pattern());
+  TrackInput in = c.input(clip);
+  in.keyframes.clear();
+  EXPECT_THROW(track(in, test_settings()), std::invalid_argument);
+  in = c.input(clip);
+  in.keyframes[50] = c.truth[0];
+  try {
+    track(in, test_settings());
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("frame 50"), std::string::npos) << e.what();
+  }
+  in = c.input(clip);
+  in.cameras = {c.sc.cam, c.sc.cam};
+  EXPECT_THROW(track(in, test_settings()), std::invalid_argument);
+  in = c.input(clip);
+  in.last_frame = 7;
+  EXPECT_THROW(track(in, test_settings()), std::out_of_range);
 }

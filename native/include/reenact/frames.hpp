@@ -52,7 +52,7 @@ struct ClipOptions {
   double scale = 1.0;        // output pixels per source pixel after cropping
   int levels = 4;            // pyramid levels
   std::size_t cache_frames = 48;  // decoded pyramids kept (LRU); bounds memory on long clips
-  double blur_sigma = 0.8;   // pre-smoothing of level 0 (image noise, film grain)
+  double blur_sigma = 1.0;   // pre-smoothing of level 0 (image noise, film grain)
   // OpenCV's own thread pool on these small images costs more than it gives (and spins on a
   // busy machine); the tracker is one thread. Sets cv::setNumThreads(1) process-wide when true.
   bool single_thread = true;
