@@ -78,3 +78,23 @@ if(REENACT_BUILD_BENCH)
   add_executable(bench_model ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_model.cpp)
   target_link_libraries(bench_model PRIVATE reenact_core)
 endif()
+
+# libFuzzer targets (native/fuzz/fuzz_*.cpp) for native code fed with untrusted input; clang
+# only, never part of the normal build (see native/fuzz/fuzz_body.cpp for the commands).
+option(REENACT_BUILD_FUZZ "Build the libFuzzer targets in native/fuzz (needs clang)" OFF)
+if(REENACT_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "REENACT_BUILD_FUZZ needs clang: CXX=clang++ cmake ... -DREENACT_BUILD_FUZZ=ON")
+  endif()
+  # The whole core is instrumented, so ASan/UBSan see what a bad input does inside it.
+  target_compile_options(reenact_core PUBLIC -fsanitize=fuzzer-no-link,address,undefined
+                         -fno-sanitize-recover=undefined -g)
+  target_link_options(reenact_core PUBLIC -fsanitize=address,undefined)
+  file(GLOB REENACT_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/native/fuzz/fuzz_*.cpp)
+  foreach(src ${REENACT_FUZZ_SOURCES})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} PRIVATE reenact_core)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  endforeach()
+endif()
