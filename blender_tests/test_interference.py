@@ -55,6 +55,21 @@ class Interference(unittest.TestCase):
         print(f"reenact: interference hero/monster first at frame {r.first_frame} "
               f"(predicted {expect}): {r.describe()}")
 
+    def test_scaled_characters(self):
+        # Both rigs at object scale 2 (an imported rig is often scaled): solids, root motion and
+        # the gap scale with it, so contact comes when the 1 m gap is 2 * (2r), after
+        # (1 - 4r) / (2 SPEED) frames. The native distance must get rigid transforms and the
+        # solids scaled, not fail on the scaled matrices.
+        hero = C.make_character("hero", (0, 1.0, 0), 0)
+        monster = C.make_character("monster", (0, 0, 0), 0)
+        hero.scale = monster.scale = (2.0, 2.0, 2.0)
+        _glide(hero, 29, "glide")
+        expect = 1 + math.floor((1.0 - 4 * C.RADIUS) / (2 * SPEED) + 1e-9) + 1
+        found = interference.check(bpy.context.scene)
+        self.assertEqual([(r.first_frame, {r.a, r.b}) for r in found], [(expect, {"hero", "monster"})])
+        chains = interference.check(bpy.context.scene, use_native=False)
+        self.assertEqual([c.first_frame for c in chains], [expect])
+
     def test_body_against_prop_and_operator(self):
         # A 0.4 m box whose near face is 0.8 m ahead of the hero's shins (radius r):
         # contact after (0.8 - r) / SPEED frames.

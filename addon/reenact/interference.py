@@ -57,17 +57,31 @@ class _Body:
         self.starts = np.array(self.starts)
 
     def pose(self):
-        """(world spheres (k, 4), world_from_segment per segment) at the current frame."""
+        """(world spheres (k, 4), (rigid world_from_segment, scale) per segment) at the current
+        frame. A scaled character (object or pose-bone scale, e.g. a 0.01 FBX import) keeps its
+        solids in proportion: the native distance gets the rigid part and solids scaled by it."""
         mw = np.array(self.obj.matrix_world)
-        scale = float(np.cbrt(abs(np.linalg.det(mw[:3, :3]))))
         parts, mats = [], []
         for name, s in self.local:
             m = mw @ np.array(self.obj.pose.bones[name].matrix)
+            scale = float(np.cbrt(abs(np.linalg.det(m[:3, :3]))))
             w = transform_spheres(s, m)
             w[:, 3] *= scale
             parts.append(w)
-            mats.append(m)
+            u, _, vt = np.linalg.svd(m[:3, :3])
+            if np.linalg.det(u @ vt) < 0:  # mirrored by a negative scale: keep the bone axis
+                u[:, 0] = -u[:, 0]
+            rigid = m.copy()
+            rigid[:3, :3] = u @ vt
+            mats.append((rigid, scale))
         return np.concatenate(parts), mats
+
+
+def _scaled(solid, scale):
+    if abs(scale - 1.0) < 1e-9:
+        return solid
+    return {"type": solid["type"], "length": solid["length"] * scale,
+            "radii_base": solid["radii_base"] * scale, "radii_tip": solid["radii_tip"] * scale}
 
 
 def _native_type(t):
@@ -97,7 +111,8 @@ def _body_depth(A, B, pa, pb, solid_distance, margin=0.05):
         return float(seg[i, j]), A.local[i][0], B.local[j][0]
     best = (-1e9, None, None)
     for i, j in zip(*np.nonzero(seg > -margin)):
-        dist = solid_distance(A.solids[i], ma[i], B.solids[j], mb[j])[0]
+        (wa, sca), (wb, scb) = ma[i], mb[j]
+        dist = solid_distance(_scaled(A.solids[i], sca), wa, _scaled(B.solids[j], scb), wb)[0]
         if -dist > best[0]:
             best = (-dist, A.local[i][0], B.local[j][0])
     if best[1] is None:
