@@ -163,6 +163,18 @@ class _Rewrite:
         except BaseException:
             discard_temp(tmp)
             raise
+        # Blender does not report a write that ran out of space: read the new file back and
+        # check it holds every action before it may replace the old library.
+        wanted = {blk.name for blk in self.blocks + self.extra}
+        try:
+            with bpy.data.libraries.load(tmp, link=False) as (src, _dst):
+                written = set(src.actions)
+        except (OSError, RuntimeError):
+            written = set()
+        if not wanted <= written:
+            discard_temp(tmp)
+            raise LibraryError(f"{self.path}: writing the library failed (the new file is incomplete: "
+                               f"disk full?); the previous library is intact")
         commit_temp(tmp, self.path)
 
     def _restore(self):
