@@ -18,7 +18,7 @@ import time
 from .common import OUT_DIR, ADDON_DIR, ReenactError, Stopwatch, ensure_built, log, run_blender
 
 QUICK = {"resolution": [320, 180], "samples": 4, "frame_step": 3}
-FULL = {"resolution": [640, 360], "samples": 12, "frame_step": 1}
+FULL = {"resolution": [640, 360], "samples": 6, "frame_step": 1}
 MONSTER_HEIGHT = 2.1   # must match scene.toml
 HEROINE_HEIGHT = 1.65
 

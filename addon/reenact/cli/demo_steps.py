@@ -84,7 +84,8 @@ def hit_clip(recipe_path):
     J = motion["joints"]
     az, el, dist = r["camera"]
     W, H = r["resolution"]
-    cam = bs.choose_camera(np.concatenate([J[k] for k in J]), az, el, dist, r.get("lens", 35.0), W, H)
+    cam = bs.choose_camera(np.stack([J[k] for k in J], axis=1), az, el, dist, r.get("lens", 35.0), W, H,
+                           "off", motion["root"], motion["fps"])
     frames_dir, key, t_render = bs.render_film(motion, cam, int(r.get("samples", 4)))
     numbers = list(range(motion["start"], motion["stop"]))
     look_dir = os.path.join(bs.CACHE, key, f"{r['look']}-{r.get('seed', 0)}-{motion['start']}-{motion['stop']}")
@@ -113,9 +114,12 @@ def hit_shot(info):
         p = truth["frames"][i]["pose"]
         keyframes.append({"frame": i + 1, "root_translation": p["root_translation"],
                           "rotations": {s: q for s, q in zip(segs, p["rotations"])}})
+    per_frame = [fr.get("cam_from_world", cam.get("cam_from_world")) for fr in truth["frames"]]
+    moving = any(np.abs(np.asarray(m) - np.asarray(per_frame[0])).max() > 1e-9 for m in per_frame)
     shot = {"reenact_shot": 1, "clip": info["clip"], "frame_range": [1, n], "fps": info["fps"],
             "camera": {"focal_px": cam["f"], "principal": [cam["cx"], cam["cy"]],
-                       "size": [cam["width"], cam["height"]], "cam_from_world": cam["cam_from_world"]},
+                       "size": [cam["width"], cam["height"]], "cam_from_world": per_frame[0],
+                       "cam_from_world_per_frame": {str(i + 1): m for i, m in enumerate(per_frame)} if moving else {}},
             "model": {"joints": truth["rest_joints"]}, "keyframes": keyframes,
             "settings": {"mode": "FULL"}}
     return shotfmt.validate(shot, info["truth"])
