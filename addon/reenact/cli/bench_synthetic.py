@@ -222,6 +222,13 @@ def _sha(*parts):
     return h.hexdigest()[:16]
 
 
+def _array_bytes(a):
+    a = np.asarray(a)
+    if a.dtype.kind == "f":
+        a = np.round(a, 9) + 0.0  # + 0.0 folds -0.0 into 0.0
+    return str(a.dtype).encode() + str(a.shape).encode() + a.tobytes()
+
+
 def _file_bytes(path):
     with open(path, "rb") as f:
         return f.read()
@@ -231,17 +238,7 @@ def _file_bytes(path):
 def render_film(motion, cam, samples, verbose=True):
     """Render (or reuse) the clip's frames. Returns the folder of NNNN.png (source frame numbers)."""
     from ..core import skeleton_map as SM
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    key = _sha(_file_bytes(motion["bvh"].path), motion["fps"], np.round(cam["cam_from_world"], 6).tobytes(),
-               cam["f"], cam["width"], cam["height"], samples, _file_bytes(FILM_SCRIPT),
-               _file_bytes(os.path.join(here, "core", "skeleton_map.py")),
-               _file_bytes(os.path.join(here, "core", "bvh.py")))
-    out = os.path.join(CACHE, key)
-    frames_dir = os.path.join(out, "frames")
     numbers = np.arange(motion["start"], motion["stop"])
-    if all(os.path.exists(os.path.join(frames_dir, f"{n:04d}.png")) for n in numbers):
-        return frames_dir, key, 0.0
-    os.makedirs(frames_dir, exist_ok=True)
     rm = motion["rest_model"]
     rest = motion["rest"]
     mesh = {k: np.asarray(v, float) for k, v in SM.MESH_JOINTS.items()}
@@ -261,8 +258,7 @@ def render_film(motion, cam, samples, verbose=True):
     far = float(np.max((pts - np.array(cam["target"])) @ d))
     centre = np.array(cam["target"]) + d * (far + 2.0)
     centre[2] = floor_z + 5.0
-    scene = os.path.join(out, "scene.npz")
-    np.savez(scene,
+    arrays = dict(
              segment_names=np.array(rm.names), parents=np.array([-1 if p is None else p for p in rm.parent]),
              rest_rot=np.array(rm.rest_rot), rest_origin=np.array([rest[o] for o in rm.origin]),
              rest_tip=np.array([rest[t] for t in rm.tip]),
@@ -272,6 +268,16 @@ def render_film(motion, cam, samples, verbose=True):
              resolution=np.array([cam["width"], cam["height"]]), samples=samples,
              cam_from_world=cam["cam_from_world"], f_px=cam["f"], floor_z=floor_z,
              wall=np.stack([centre, -d]), frame_numbers=numbers)
+    # the cache key is what Blender is given (plus film.py): edits elsewhere that do not change
+    # the scene keep the renders
+    key = _sha(_file_bytes(FILM_SCRIPT), *(_array_bytes(arrays[k]) for k in sorted(arrays)))
+    out = os.path.join(CACHE, key)
+    frames_dir = os.path.join(out, "frames")
+    if all(os.path.exists(os.path.join(frames_dir, f"{n:04d}.png")) for n in numbers):
+        return frames_dir, key, 0.0
+    os.makedirs(frames_dir, exist_ok=True)
+    scene = os.path.join(out, "scene.npz")
+    np.savez(scene, **arrays)
     cmd = ["nice", "-n", "10", BLENDER, "-b", "--factory-startup", "--python-exit-code", "1",
            "--python", FILM_SCRIPT, "--", scene, frames_dir]
     t0 = time.time()
