@@ -240,10 +240,16 @@ class REENACT_OT_setup_from_clip(bpy.types.Operator):
             path = bpy.path.abspath(self.filepath)
             if not os.path.isfile(path):
                 raise UserError(f"{path}: clip file not found")
+            known = set(bpy.data.movieclips)
             try:
                 clip = bpy.data.movieclips.load(path, check_existing=True)
             except RuntimeError:
                 raise UserError(f"{path}: Blender cannot read this file as a clip") from None
+            w, h = clip.size
+            if clip not in known and (w <= 0 or h <= 0 or clip.frame_duration <= 0):
+                # Blender "loads" any bytes; an unreadable file must not stay behind as a clip.
+                bpy.data.movieclips.remove(clip)
+                raise UserError(f"{path}: the clip has no readable frames")
         else:
             clip = context_clip(context)
         if clip is None:
