@@ -463,14 +463,19 @@ def dump(bvh, path):
     """Write atomically (temporary file in the same folder, then rename)."""
     text = dumps(bvh)
     folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".bvh", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".bvh", dir=folder)
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise BvhError(f"{path}: cannot write here ({exc.strerror})") from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.remove(tmp)
+        if isinstance(exc, OSError):  # e.g. a full disk
+            raise BvhError(f"{path}: writing failed ({exc.strerror}); the previous file is unchanged") from None
         raise
 
 
