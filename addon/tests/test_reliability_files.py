@@ -352,8 +352,9 @@ def test_disk_full_keeps_previous_file(tmp_path, writer):
             big = B.Bvh(b.joints, np.tile(b.motion, (5000, 1)), b.frame_time, "x.bvh")
             try:
                 B.dump(big, {str(target)!r})
-            except OSError as exc:
-                print("refused:", exc.strerror)
+            except B.BvhError as exc:
+                assert str(exc).startswith({str(target)!r}), str(exc)
+                print("refused:", str(exc).split("(")[1].split(")")[0])
         """
     else:
         code = f"""
