@@ -69,6 +69,8 @@ def _run_files(args):
     except (RuntimeError, ValueError, IndexError) as exc:
         msg = str(exc).splitlines()[0]
         raise ReenactError(msg if args.clip in msg or clip_path in msg else f"{args.clip}: {msg}") from None
+    if args.json_out and not os.path.isdir(os.path.dirname(os.path.abspath(args.json_out))):
+        raise ReenactError(f"{args.json_out}: the output folder does not exist")
     try:
         shot = shotfmt.load(args.alignment, clip=clip_path, constraints_path=args.constraints)
         rng = shotfmt.parse_range(args.frame_range) if args.frame_range else None
@@ -103,9 +105,15 @@ def _run_files(args):
                "status": result["status"], "error": result["error"], "keyframes": result["keyframes"],
                "settings": shot["settings"], "seconds": seconds, "frames": frames}
         tmp = f"{args.json_out}.tmp{os.getpid()}"
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(_finite(out), f, indent=1, allow_nan=False)
-        os.replace(tmp, args.json_out)
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump(_finite(out), f, indent=1, allow_nan=False)
+            os.replace(tmp, args.json_out)
+        except OSError as exc:  # a full disk, a folder removed meanwhile
+            if os.path.exists(tmp):
+                os.remove(tmp)
+            raise ReenactError(f"{args.json_out}: writing failed ({exc.strerror}); "
+                               f"the previous file is unchanged") from None
         summary += f"; wrote {args.json_out}"
     print(f"reenact: {summary}")
     if result["error"]:
@@ -132,6 +140,11 @@ def _run_blend(args):
         raise ReenactError(f"{args.shot}: file not found")
     if not path.endswith(".blend"):
         raise ReenactError(f"{args.shot}: expected a .blend (or use --clip VIDEO --alignment ALIGN.json)")
+    with open(path, "rb") as f:
+        magic = f.read(7)
+    # A .blend starts "BLENDER", or is gzip / zstd compressed; Blender itself only says "exit 1".
+    if not (magic.startswith(b"BLENDER") or magic[:2] == b"\x1f\x8b" or magic[:4] == b"\x28\xb5\x2f\xfd"):
+        raise ReenactError(f"{args.shot}: not a readable .blend file (corrupt or another format)")
     if args.frame_range:
         from ..core import shot as shotfmt
 
