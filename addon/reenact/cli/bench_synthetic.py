@@ -466,7 +466,7 @@ def run_tracker(N, mode, clip, motion, cam, keyframes, settings=None):
         R[i] = last[3:].reshape(K, 4)
     pts = np.asarray(res["points"], float)
     tracked = [i for i in range(len(pts)) if solved[i] and (i + first) not in keys]
-    info = dict(track_fps=n / secs if secs > 0 else None, seconds=secs, status=res["status"],
+    info = dict(track_fps=(n - unsolved) / secs if secs > 0 else None, seconds=secs, status=res["status"],
                 error=res.get("error", ""), unsolved_frames=unsolved,
                 points_per_frame=float(np.mean(pts[tracked])) if tracked else None,
                 residual_median=float(np.nanmedian(np.asarray(res["residual"], float))))
@@ -737,9 +737,13 @@ def run_speed(args):
             for pts in points:
                 _, _, secs, info = run_tracker(N, "full", clip, motion, c, keyframes, {"max_points": pts})
                 row["track"][str(pts)] = dict(track_fps=info.get("track_fps"),
-                                             points_per_frame=info.get("points_per_frame"))
+                                             points_per_frame=info.get("points_per_frame"),
+                                             status=info["status"], unsolved_frames=info["unsolved_frames"])
         rows.append(row)
-        track_txt = "  ".join(f"{p}pts {v['track_fps']:.1f} fps" for p, v in row["track"].items()) or "tracker n/a"
+        track_txt = "  ".join(
+            f"{p}: {v['track_fps']:.1f} fps ({v['points_per_frame'] or 0:.0f} used"
+            + (f", {v['status']} {v['unsolved_frames']} unsolved)" if v["status"] != "ok" else ")")
+            for p, v in row["track"].items()) or "tracker n/a"
         print(f"{w}x{h}: decode {dec:.0f} fps   {track_txt}")
     out = dict(bvh=os.path.abspath(args.bvh), frames=n, keyframes=keyframes, rows=rows,
                dof=_native_dof(motion), threads=1)
