@@ -14,6 +14,7 @@ import stat
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -273,6 +274,34 @@ def test_track_bad_clip_named_first(tmp_path):
                              "--json", tmp_path / "o.json", bootstrap=True)
         line = assert_one_line_error(rc, err, clip.name, progress_ok=True)
         assert line.removeprefix("reenact: error: ").startswith(str(clip)), f"{case}: not named first: {line}"
+
+
+def test_track_bad_shot_files(tmp_path):
+    import cv2
+
+    clip = tmp_path / "walk.avi"
+    w = cv2.VideoWriter(str(clip), cv2.VideoWriter_fourcc(*"MJPG"), 10, (64, 48))
+    for i in range(4):
+        w.write(np.full((48, 64, 3), 40 * i, np.uint8))
+    w.release()
+    align = tmp_path / "align.json"
+    align.write_text('{"camera": {"focal_px": 100, "cam_from_world": [[1,0,0,0],[0,0,-1,1],[0,1,0,4],[0,0,0,1]]},'
+                     ' "keyframes": [{"frame": 1, "root_translation": [0,0,0], "rotations": {}}]}')
+    bad_json = tmp_path / "bad.json"
+    bad_json.write_text('{"camera": {\n  "focal_px": 100,\n}')
+    corrupt = tmp_path / "shot.blend"
+    corrupt.write_bytes(random.Random(8).randbytes(5000))
+    cases = [
+        (("track", corrupt), f"{corrupt}: not a readable .blend"),
+        (("track", tmp_path / "absent.blend"), "absent.blend: file not found"),
+        (("track", "--clip", clip, "--alignment", bad_json), f"{bad_json}:3:1"),
+        (("track", "--clip", clip, "--alignment", align, "--constraints", bad_json), f"{bad_json}:3:1"),
+        (("track", "--clip", clip, "--alignment", align, "--range", "1:500"), "frames 1-500"),
+        (("track", "--clip", clip, "--alignment", align, "--json", tmp_path / "no" / "o.json"), "o.json: the output folder"),
+    ]
+    for args, needle in cases:
+        rc, _, err = run_cli(*args)
+        assert_one_line_error(rc, err, needle)
 
 
 # -- Blender-side failures (one Blender run each) -----------------------------------------
