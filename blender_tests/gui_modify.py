@@ -8,6 +8,7 @@ import sys
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _gui  # noqa: E402
 import _harness  # noqa: E402
 
 import bpy  # noqa: E402
@@ -49,39 +50,13 @@ def _setup():
     space.region_3d.view_perspective = 'PERSP'
     with bpy.context.temp_override(window=window, area=area, region=region):
         bpy.ops.view3d.view_all()
-    # Reenact must be the sidebar's active tab: hide the built-in 3D View sidebar panels for a
-    # redraw (Python cannot pick a tab), with a later placeholder tab, as gui_clip_editor does
-    STATE["builtin_panels"] = [c for c in bpy.types.Panel.__subclasses__()
-                               if getattr(c, "bl_space_type", "") == 'VIEW_3D'
-                               and getattr(c, "bl_region_type", "") == 'UI'
-                               and not c.__name__.startswith("REENACT_")
-                               and getattr(c, "is_registered", False)]
-    STATE["order"] = _parents_first(STATE["builtin_panels"])
-    for c in reversed(STATE["order"]):
-        bpy.utils.unregister_class(c)
-    STATE["placeholder"] = type("REENACT_PT_gui_modify_placeholder", (bpy.types.Panel,), {
-        "bl_space_type": 'VIEW_3D', "bl_region_type": 'UI', "bl_category": "~",
-        "bl_label": "placeholder", "draw": lambda self, context: None})
-    bpy.utils.register_class(STATE["placeholder"])
+    # Reenact must be the sidebar's active tab for the first redraw (as gui_clip_editor does)
+    STATE["restore_sidebar"] = _gui.hide_builtin_sidebar('VIEW_3D', "REENACT_PT_gui_modify_placeholder")
+    from reenact import ops_modify
+    STATE["drawn"] = _gui.record_draws(ops_modify.REENACT_PT_modify)
     # the C-defined Item tab (Transform) shows only with an active object: none for the first
     # redraw, so Reenact becomes the sidebar's active tab
     bpy.context.view_layer.objects.active = None
-
-
-def _parents_first(panels):
-    """Panels ordered so that a sub-panel comes after its parent (for re-registering)."""
-    by_id = {getattr(c, "bl_idname", c.__name__): c for c in panels}
-    out = []
-
-    def add(c):
-        parent = by_id.get(getattr(c, "bl_parent_id", ""))
-        if parent is not None and parent not in out:
-            add(parent)
-        if c not in out:
-            out.append(c)
-    for c in panels:
-        add(c)
-    return out
 
 
 def _run_operator():
@@ -111,9 +86,7 @@ def _shoot():
             bpy.ops.screen.screenshot(filepath=SHOT)
         os.makedirs(os.path.dirname(README_COPY), exist_ok=True)
         shutil.copyfile(SHOT, README_COPY)
-        bpy.utils.unregister_class(STATE["placeholder"])
-        for c in STATE["order"]:
-            bpy.utils.register_class(c)
+        STATE["restore_sidebar"]()
         # undo, then redo, as the artist would with Ctrl+Z / Ctrl+Shift+Z
         with bpy.context.temp_override(window=window, area=area, region=region):
             bpy.ops.ed.undo()
@@ -140,32 +113,17 @@ class ModifyGui(unittest.TestCase):
         self.assertEqual(STATE.get("redone"), STATE["original"] + ".feet")
 
     def test_screenshot_with_the_panel(self):
+        self.assertIsNone(STATE.get("error"))
         self.assertTrue(os.path.getsize(SHOT) > 10000)
-        img = bpy.data.images.load(SHOT)
-        w, h = img.size
-        px = img.pixels[:]
-        x0, y0, rw, rh = STATE["ui_rect"]
-        values = []
-        for y in range(max(0, y0 + 10), min(h, y0 + rh - 10), 3):
-            for x in range(max(0, x0 + 5), min(w, x0 + rw - 5), 3):
-                i = 4 * (y * w + x)
-                values.append(px[i] + px[i + 1] + px[i + 2])
-        self.assertGreater(len(values), 100)
-        mean = sum(values) / len(values)
-        var = sum((v - mean) ** 2 for v in values) / len(values)
-        print(f"reenact: screenshot {w}x{h}, sidebar {rw}x{rh} px, pixel variance {var:.4f}")
+        # the Modify Motion panel itself was drawn, not only some sidebar
+        self.assertEqual(STATE["drawn"], {"REENACT_PT_modify"})
+        n, var = _gui.sidebar_variance(SHOT, STATE["ui_rect"])
+        self.assertGreater(n, 100)
         self.assertGreater(var, 1e-3, "the Reenact sidebar looks blank")
 
 
 def _run_checks():
-    try:
-        _harness.run(MODULE)
-    except SystemExit as exc:
-        STATE["exit"] = exc.code
-    sys.stdout.flush()
-    if STATE.get("exit"):
-        os._exit(int(STATE["exit"]))
-    bpy.ops.wm.quit_blender()
+    _gui.run_checks(MODULE, STATE)
 
 
 if __name__ == "__main__":

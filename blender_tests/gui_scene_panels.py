@@ -8,6 +8,7 @@ import sys
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _gui  # noqa: E402
 import _harness  # noqa: E402
 
 import bpy  # noqa: E402
@@ -41,34 +42,10 @@ def _setup():
     space.shading.type = 'SOLID'
     space.show_region_ui = True
     STATE["area"] = area
-    # Python cannot pick a sidebar tab: take the built-in 3D View sidebar panels away for one
-    # redraw so the Reenact tab becomes the active one, then put them back (as gui_clip_editor).
-    STATE["builtin"] = [c for c in bpy.types.Panel.__subclasses__()
-                        if getattr(c, "bl_space_type", "") == 'VIEW_3D'
-                        and getattr(c, "bl_region_type", "") == 'UI'
-                        and not c.__name__.startswith("REENACT_")
-                        and getattr(c, "is_registered", False)]
-    for c in reversed(_parents_first(STATE["builtin"])):
-        bpy.utils.unregister_class(c)
-    STATE["placeholder"] = type("REENACT_PT_gui_scene_placeholder", (bpy.types.Panel,), {
-        "bl_space_type": 'VIEW_3D', "bl_region_type": 'UI', "bl_category": "~",
-        "bl_label": "placeholder", "draw": lambda self, context: None})
-    bpy.utils.register_class(STATE["placeholder"])
-
-
-def _parents_first(panels):
-    by_id = {getattr(c, "bl_idname", c.__name__): c for c in panels}
-    out = []
-
-    def add(c):
-        parent = by_id.get(getattr(c, "bl_parent_id", ""))
-        if parent is not None and parent not in out:
-            add(parent)
-        if c not in out:
-            out.append(c)
-    for c in panels:
-        add(c)
-    return out
+    # Reenact must be the sidebar's active tab for the first redraw (as gui_clip_editor does)
+    STATE["restore_sidebar"] = _gui.hide_builtin_sidebar('VIEW_3D', "REENACT_PT_gui_scene_placeholder")
+    from reenact import ops_library, ops_schedule
+    STATE["drawn"] = _gui.record_draws(ops_library.REENACT_PT_library, ops_schedule.REENACT_PT_schedule)
 
 
 def _restore():
@@ -76,12 +53,7 @@ def _restore():
     bpy.context.view_layer.objects.active = hero
     hero.select_set(True)
     bpy.context.scene.frame_set(52)
-    bpy.utils.unregister_class(STATE["placeholder"])
-    for c in _parents_first(STATE.get("builtin", [])):
-        try:
-            bpy.utils.register_class(c)
-        except (RuntimeError, ValueError):
-            pass
+    STATE.get("restore_sidebar", lambda: None)()
     window = bpy.context.window_manager.windows[0]
     area = STATE["area"]
     region = next(r for r in area.regions if r.type == 'WINDOW')
@@ -115,31 +87,15 @@ class ScenePanelsScreenshot(unittest.TestCase):
 
     def test_sidebar_not_blank(self):
         self.assertNotIn("error", STATE, STATE.get("error"))
-        img = bpy.data.images.load(SHOT)
-        w, h = img.size
-        px = img.pixels[:]
-        x0, y0, rw, rh = STATE["ui_rect"]
-        values = []
-        for y in range(max(0, y0 + 10), min(h, y0 + rh - 10), 3):
-            for x in range(max(0, x0 + 5), min(w, x0 + rw - 5), 3):
-                i = 4 * (y * w + x)
-                values.append(px[i] + px[i + 1] + px[i + 2])
-        self.assertGreater(len(values), 100)
-        mean = sum(values) / len(values)
-        var = sum((v - mean) ** 2 for v in values) / len(values)
-        print(f"reenact: screenshot {w}x{h}, sidebar {rw}x{rh} px, pixel variance {var:.4f}")
+        # the Reenact panels themselves were drawn, not only some sidebar
+        self.assertEqual(STATE["drawn"], {"REENACT_PT_library", "REENACT_PT_schedule"})
+        n, var = _gui.sidebar_variance(SHOT, STATE["ui_rect"])
+        self.assertGreater(n, 100)
         self.assertGreater(var, 1e-3, "the Reenact sidebar looks blank")
 
 
 def _run_checks():
-    try:
-        _harness.run(MODULE)
-    except SystemExit as exc:
-        STATE["exit"] = exc.code
-    sys.stdout.flush()
-    if STATE.get("exit"):
-        os._exit(int(STATE["exit"]))
-    bpy.ops.wm.quit_blender()
+    _gui.run_checks(MODULE, STATE)
 
 
 if __name__ == "__main__":
