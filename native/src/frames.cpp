@@ -33,47 +33,71 @@ bool file_exists(const std::string& path) {
 }  // namespace
 
 FramePyramid build_pyramid(const cv::Mat& grey, int levels, double blur_sigma) {
+  FramePyramid pyr;
+  build_pyramid(grey, levels, blur_sigma, pyr);
+  return pyr;
+}
+
+namespace {
+
+// Central differences of the smoothed image, written straight into the interleaved
+// (E, E_X, E_Y) buffer: one pass instead of two filters and a merge.
+void fill_level(const cv::Mat& image, cv::Mat& out) {
+  const int w = image.cols, h = image.rows;
+  out.create(h, w, CV_32FC3);
+  for (int y = 0; y < h; ++y) {
+    const int y0 = std::max(y - 1, 0), y1 = std::min(y + 1, h - 1);
+    const float* up = image.ptr<float>(y0);
+    const float* row = image.ptr<float>(y);
+    const float* dn = image.ptr<float>(y1);
+    const float sy = 1.0f / float(std::max(y1 - y0, 1));
+    float* o = out.ptr<float>(y);
+    o[0] = row[0];
+    o[1] = w > 1 ? row[1] - row[0] : 0.0f;
+    o[2] = (dn[0] - up[0]) * sy;
+    for (int x = 1; x < w - 1; ++x) {
+      o[3 * x] = row[x];
+      o[3 * x + 1] = 0.5f * (row[x + 1] - row[x - 1]);
+      o[3 * x + 2] = (dn[x] - up[x]) * sy;
+    }
+    if (w > 1) {
+      const int x = w - 1;
+      o[3 * x] = row[x];
+      o[3 * x + 1] = row[x] - row[x - 1];
+      o[3 * x + 2] = (dn[x] - up[x]) * sy;
+    }
+  }
+}
+
+}  // namespace
+
+void build_pyramid(const cv::Mat& grey, int levels, double blur_sigma, FramePyramid& pyr) {
   if (grey.empty() || grey.type() != CV_32F)
     throw std::invalid_argument("build_pyramid: grey must be a non-empty CV_32F image");
-  FramePyramid pyr;
-  cv::Mat image;
+  thread_local cv::Mat a, b;
   if (blur_sigma > 0.0)
-    cv::GaussianBlur(grey, image, cv::Size(0, 0), blur_sigma, blur_sigma, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(grey, a, cv::Size(0, 0), blur_sigma, blur_sigma, cv::BORDER_REPLICATE);
   else
-    image = grey;
+    grey.copyTo(a);
+  const int want = std::max(1, levels);
+  if (int(pyr.levels.size()) > want) pyr.levels.resize(want);
   double scale = 1.0;
-  for (int l = 0; l < std::max(1, levels); ++l) {
+  int l = 0;
+  for (; l < want; ++l) {
     if (l > 0) {
-      if (image.cols < 32 || image.rows < 32) break;  // too small to carry information
-      cv::Mat down;
-      cv::pyrDown(image, down, cv::Size((image.cols + 1) / 2, (image.rows + 1) / 2),
-                  cv::BORDER_REPLICATE);
-      image = down;
+      if (a.cols < 32 || a.rows < 32) break;  // too small to carry information
+      cv::pyrDown(a, b, cv::Size((a.cols + 1) / 2, (a.rows + 1) / 2), cv::BORDER_REPLICATE);
+      std::swap(a, b);
       scale *= 0.5;
     }
-    // Central differences of the smoothed image, written straight into the interleaved
-    // (E, E_X, E_Y) buffer: one pass instead of two filters and a merge.
-    ImageLevel level;
-    level.data.create(image.rows, image.cols, CV_32FC3);
-    const int w = image.cols, h = image.rows;
-    for (int y = 0; y < h; ++y) {
-      const float* up = image.ptr<float>(std::max(y - 1, 0));
-      const float* row = image.ptr<float>(y);
-      const float* dn = image.ptr<float>(std::min(y + 1, h - 1));
-      float* out = level.data.ptr<float>(y);
-      for (int x = 0; x < w; ++x) {
-        const int xl = x > 0 ? x - 1 : 0, xr = x + 1 < w ? x + 1 : w - 1;
-        out[3 * x] = row[x];
-        out[3 * x + 1] = (row[xr] - row[xl]) / float(xr - xl);
-        out[3 * x + 2] = (dn[x] - up[x]) / float(std::min(y + 1, h - 1) - std::max(y - 1, 0));
-      }
-    }
-    level.width = image.cols;
-    level.height = image.rows;
+    if (int(pyr.levels.size()) <= l) pyr.levels.emplace_back();
+    ImageLevel& level = pyr.levels[l];
+    fill_level(a, level.data);
+    level.width = a.cols;
+    level.height = a.rows;
     level.scale = scale;
-    pyr.levels.push_back(std::move(level));
   }
-  return pyr;
+  pyr.levels.resize(l);
 }
 
 struct Clip::Capture {
@@ -152,7 +176,7 @@ cv::Mat Clip::decode(int index) {
       next_ = index;
     }
   }
-  cv::Mat src;
+  cv::Mat& src = src_;
   const bool ok = cap.read(src);
   if (!ok || src.empty()) {
     next_ = -1;  // decoder state unknown: seek next time
@@ -166,7 +190,7 @@ cv::Mat Clip::decode(int index) {
                              std::to_string(src.cols) + "x" + std::to_string(src.rows) +
                              ", the clip started at " + std::to_string(source_width_) + "x" +
                              std::to_string(source_height_));
-  cv::Mat grey8;
+  cv::Mat& grey8 = grey8_;
   if (src.channels() == 3)
     cv::cvtColor(src, grey8, cv::COLOR_BGR2GRAY);
   else if (src.channels() == 4)
@@ -175,18 +199,17 @@ cv::Mat Clip::decode(int index) {
     grey8 = src;
   const double range = grey8.depth() == CV_16U ? 65535.0 : (grey8.depth() == CV_8U ? 255.0 : 1.0);
   cv::Mat cropped = grey8(options_.crop);
-  cv::Mat grey;
-  cropped.convertTo(grey, CV_32F, 1.0 / range);
+  cropped.convertTo(grey_, CV_32F, 1.0 / range);
   if (options_.scale != 1.0) {
     cv::Mat scaled;
-    cv::resize(grey, scaled, cv::Size(width_, height_), 0, 0,
+    cv::resize(grey_, scaled, cv::Size(width_, height_), 0, 0,
                options_.scale < 1.0 ? cv::INTER_AREA : cv::INTER_LINEAR);
-    grey = scaled;
+    return scaled;
   }
-  return grey;
+  return grey_;
 }
 
-cv::Mat Clip::grey(int index) { return decode(index); }
+cv::Mat Clip::grey(int index) { return decode(index).clone(); }
 
 std::shared_ptr<const FramePyramid> Clip::frame(int index) {
   auto it = cache_.find(index);
@@ -195,13 +218,24 @@ std::shared_ptr<const FramePyramid> Clip::frame(int index) {
     lru_.splice(lru_.begin(), lru_, it->second.second);
     return it->second.first;
   }
-  auto pyr = std::make_shared<FramePyramid>(
-      build_pyramid(decode(index), options_.levels, options_.blur_sigma));
+  const cv::Mat grey = decode(index);
+  std::shared_ptr<FramePyramid> pyr;
+  if (!spare_.empty()) {
+    pyr = std::move(spare_.back());
+    spare_.pop_back();
+  } else {
+    pyr = std::make_shared<FramePyramid>();
+  }
+  build_pyramid(grey, options_.levels, options_.blur_sigma, *pyr);
   pyr->frame = index;
   lru_.push_front(index);
   cache_[index] = {pyr, lru_.begin()};
   while (cache_.size() > options_.cache_frames) {
-    cache_.erase(lru_.back());
+    auto old = cache_.find(lru_.back());
+    // An evicted pyramid nobody holds any more lends its buffers to the next frame.
+    if (old->second.first.use_count() == 1 && spare_.size() < 2)
+      spare_.push_back(std::const_pointer_cast<FramePyramid>(old->second.first));
+    cache_.erase(old);
     lru_.pop_back();
   }
   return pyr;

@@ -4,8 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <limits>
 
 namespace reenact {
@@ -61,11 +59,18 @@ struct PairTerm {
   VecX I0, I1, gx0, gy0, gx1, gy1, r, w, valid;
   MatX A0, A1;
   double k_tukey = -1;
+  std::vector<VisiblePoint> vis;
+  bool have_vis = false;
 
   double evaluate(const Model& model, const TrackSettings& s, PointSampler& sampler, const Data& d0,
                   const Data& d1, const ImageLevel& L0, const ImageLevel& L1, const Camera& c0, const Camera& c1,
                   const Camera& c0_full, bool with_rows, int& inliers, double& rms) {
-    const std::vector<VisiblePoint>& vis = sampler.sample(model, d0, c0_full);
+    // The visible set is taken once per level: the poses move little while refining, and the
+    // z-buffer is the costly part.
+    if (!have_vis) {
+      vis = sampler.sample(model, d0, c0_full);
+      have_vis = true;
+    }
     const int cap = int(vis.size());
     seg.resize(cap);
     p0.resize(cap, 3);
@@ -161,9 +166,18 @@ struct AnchorTerm {
   VecX ex, ey, r, w;
   MatX A;
   double k_tukey = -1;
+  std::vector<char> seen;  // per template point: visible at this frame (taken once per level)
+  bool have_seen = false;
 
-  double evaluate(const Model& model, const TrackSettings& s, const PointSampler& sampler, const AnchorTemplate& T,
-                  const Data& d, const ImageLevel& L, const Camera& cam, bool with_rows) {
+  void update_seen(const PointSampler& sampler, const AnchorTemplate& T, const Data& d) {
+    seen.resize(T.I.size());
+    for (std::size_t i = 0; i < T.I.size(); ++i)
+      seen[i] = sampler.seen(d.world_from_segment[T.seg[i]] * T.p_seg[i], T.seg[i]);
+    have_seen = true;
+  }
+
+  double evaluate(const Model& model, const TrackSettings& s, const AnchorTemplate& T, const Data& d,
+                  const ImageLevel& L, const Camera& cam, bool with_rows) {
     const int cap = int(T.I.size());
     seg.resize(cap);
     pw.resize(cap, 3);
@@ -171,7 +185,7 @@ struct AnchorTerm {
     int n = 0;
     for (int i = 0; i < cap; ++i) {
       const Vec3 p = d.world_from_segment[T.seg[i]] * T.p_seg[i];
-      if (!sampler.seen(p, T.seg[i])) continue;
+      if (!seen[i]) continue;
       const Vec3 pc = cam.cam_from_world * p;
       float v[3];
       if (!L.sample(cam.f * pc.x() / pc.z() + cam.cx, cam.f * pc.y() / pc.z() + cam.cy, v)) continue;
@@ -265,9 +279,9 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
     // First iteration one level coarser (wider basin), then the chosen finest level.
     const int L = std::min(levels - 1, s.full_level + (it == 0 && iters > 1 ? 1 : 0));
     if (L != level_prev) {
-      for (PairTerm& p : pairs) p.k_tukey = -1;
-      for (AnchorTerm& p : anchors_a) p.k_tukey = -1;
-      for (AnchorTerm& p : anchors_b) p.k_tukey = -1;
+      for (PairTerm& p : pairs) p.k_tukey = -1, p.have_vis = false;
+      for (AnchorTerm& p : anchors_a) p.k_tukey = -1, p.have_seen = false;
+      for (AnchorTerm& p : anchors_b) p.k_tukey = -1, p.have_seen = false;
       if (s.anchor_weight > 0) {
         Data dk(model);
         forward_kinematics(model, dk, Ka);
@@ -311,18 +325,21 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
       g[i].noalias() += P.A0.transpose() * wr;
       g[i + 1].noalias() -= P.A1.transpose() * wr;
     }
-    // Anchors: frame t against both keyframes' images (the sampler's z-buffer is Q_t's here
-    // only right after the pair term of t sampled it, so re-sample when needed).
+    // Anchors: frame t against both keyframes' images.
     for (int i = 1; i + 1 < M && s.anchor_weight > 0; ++i) {
       const int t = a + i;
       const ImageLevel& Lt = clip.frame(t)->levels[L];
       const Camera ct = level_camera(in.camera(t), Lt.scale);
-      tracker.sampler().sample(model, data[i], in.camera(t));
+      if (!anchors_a[i].have_seen || !anchors_b[i].have_seen) {
+        tracker.sampler().sample(model, data[i], in.camera(t));
+        anchors_a[i].update_seen(tracker.sampler(), tmpl_a, data[i]);
+        anchors_b[i].update_seen(tracker.sampler(), tmpl_b, data[i]);
+      }
       const double wa = s.anchor_weight * double(b - t) / (b - a), wb = s.anchor_weight * double(t - a) / (b - a);
       for (int side = 0; side < 2; ++side) {
         AnchorTerm& T = side == 0 ? anchors_a[i] : anchors_b[i];
         const double wgt = side == 0 ? wa : wb;
-        cost += wgt * T.evaluate(model, s, tracker.sampler(), side == 0 ? tmpl_a : tmpl_b, data[i], Lt, ct, with_rows);
+        cost += wgt * T.evaluate(model, s, side == 0 ? tmpl_a : tmpl_b, data[i], Lt, ct, with_rows);
         if (!with_rows || T.r.size() < 8) continue;
         const int n = int(T.r.size());
         B[0][i].noalias() += wgt * (T.A.transpose() * T.w.head(n).asDiagonal() * T.A);
@@ -424,9 +441,6 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
       g[i] += wk * e;
       cost += 0.5 * wk * e.squaredNorm();
     }
-    if (std::getenv("REENACT_DEBUG_FULL"))
-      std::fprintf(stderr, "full [%d,%d] it %d level %d cost %.6g (best %.6g) lambda %.2g smooth %.3g\n", a, b, it, L, cost,
-                   best_cost, lambda, smooth_cost);
     if (cost > best_cost && it > 0) {
       Q = best_Q;
       lambda *= 6;

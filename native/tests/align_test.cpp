@@ -70,7 +70,6 @@ TEST(align, known_pose_is_recovered_from_its_2d_joints) {
   clamp_to_limits(m, start);
   const double before = mean_joint_error_m(m, start, truth);
   AlignSettings s;
-  if (getenv("PW")) s.prior_weight = atof(getenv("PW"));
   const AlignResult r = align_to_2d(m, cam, start, observe(m, cam, truth, 0.5, 7), s);
   const double after = mean_joint_error_m(m, r.pose, truth);
   const double across = mean_joint_error_m(m, r.pose, truth, true);

@@ -72,7 +72,7 @@ TEST(keyframe, full_mode_lands_on_keyframes_and_beats_forward_and_paper) {
   const Camera cam = look_at(Vec3(0.7, -3.4, 1.15), Vec3(0, 0, 0.95), 330, 320, 240);
   const int F = 21;
   std::vector<Pose> truth;
-  for (int t = 0; t < F; ++t) truth.push_back(swing(m, getenv("REV") ? F - 1 - t : t));
+  for (int t = 0; t < F; ++t) truth.push_back(swing(m, t));
   Clip clip(render_clip(temp_dir("keyframe"), m, truth, {cam}, 0.015));
   auto run = [&](bool keys, KeyframeMode mode) {
     TrackInput in;
@@ -85,30 +85,11 @@ TEST(keyframe, full_mode_lands_on_keyframes_and_beats_forward_and_paper) {
     TrackSettings s;
     s.points_per_pixel = 0.25;
     s.mode = mode;
-    if (getenv("ANCHOR")) s.anchor_weight = atof(getenv("ANCHOR"));
-    if (getenv("SMOOTH")) s.smoothness = atof(getenv("SMOOTH"));
-    if (getenv("FULLIT")) s.full_iterations = atoi(getenv("FULLIT"));
-    if (getenv("INITLEV")) s.init_level = atoi(getenv("INITLEV"));
-    if (getenv("INITIT")) s.init_iterations = atoi(getenv("INITIT"));
     TrackRun out;
     out.r = track(in, s);
     for (int t = 0; t < F; ++t) out.err.push_back(landmark_px_error(m, cam, out.r.poses[t], truth[t]));
     return out;
   };
-  if (getenv("BACK")) {
-    TrackInput in;
-    in.model = &m;
-    in.clip = &clip;
-    in.cameras = {cam};
-    in.keyframes[F - 1] = truth[F - 1];
-    in.first_frame = 0;
-    in.last_frame = F - 1;
-    TrackSettings s;
-    s.points_per_pixel = 0.25;
-    if (getenv("INITLEV")) { s.pyramid_levels = 4; }
-    TrackResult r = track(in, s);
-    for (int t = 0; t < F; ++t) std::printf("  back %d: %.2f px\n", t, landmark_px_error(m, cam, r.poses[t], truth[t]));
-  }
   const TrackRun fwd = run(false, KeyframeMode::Full), full = run(true, KeyframeMode::Full),
             paper = run(true, KeyframeMode::Paper);
   ASSERT_EQ(fwd.r.status, TrackStatus::Ok) << fwd.r.error;

@@ -27,11 +27,6 @@ struct Scene {
 Pose arm_swing_pose(const Model& m, double t, double speed = 1.0) {
   Pose p = Pose::rest(m);
   const double s = speed * t;
-  if (getenv("STATIC")) { p.root_translation += Vec3(0.012 * t, 0.0, 0);
-    if (getenv("LEFT")) set_rotvec(m, p, "upper_arm.L", Vec3(-0.03 * s, 0, 0.02 * s));
-    if (getenv("RIGHT")) set_rotvec(m, p, "upper_arm.R", Vec3(0.09 * s, 0.0, -0.03 * s));
-    if (getenv("FORE")) set_rotvec(m, p, "forearm.R", Vec3(0.05 * s, 0, 0));
-    return p; }
   p.root_translation += Vec3(0.012 * t, 0.004 * t, 0);
   p.rotations[0] = quat_exp(Vec3(0, 0, 0.01 * t));
   set_rotvec(m, p, "upper_arm.R", Vec3(0.09 * s, 0.0, -0.03 * s));
@@ -45,7 +40,6 @@ Pose arm_swing_pose(const Model& m, double t, double speed = 1.0) {
 
 TEST(track, per_frame_estimate_recovers_arm_swing) {
   Scene sc;
-  if (getenv("BIG")) sc.cam = look_at(Vec3(0.7, -3.4, 1.15), Vec3(0, 0, 0.95), 660, 640, 480);
   const int F = 16;
   std::vector<Pose> truth;
   for (int t = 0; t < F; ++t) truth.push_back(arm_swing_pose(sc.model, t));
@@ -59,11 +53,6 @@ TEST(track, per_frame_estimate_recovers_arm_swing) {
   in.last_frame = F - 1;
   TrackSettings s;
   s.points_per_pixel = 0.25;
-  if (getenv("IT")) s.iterations = atoi(getenv("IT"));
-  if (getenv("PRIOR")) s.prior_weight = atof(getenv("PRIOR"));
-  if (getenv("DECAY")) s.velocity_decay = atof(getenv("DECAY"));
-  if (getenv("FLOOR")) s.robust_floor = atof(getenv("FLOOR"));
-  if (getenv("LEV")) s.pyramid_levels = atoi(getenv("LEV"));
   const auto t0 = std::chrono::steady_clock::now();
   TrackResult r = track(in, s);
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -46,6 +46,8 @@ struct FramePyramid {
 
 // Builds the pyramid of one grey float image (CV_32F, values ~[0, 1]).
 FramePyramid build_pyramid(const cv::Mat& grey, int levels, double blur_sigma = 0.8);
+// The same into `out`, reusing its buffers when the sizes match (no allocation per frame).
+void build_pyramid(const cv::Mat& grey, int levels, double blur_sigma, FramePyramid& out);
 
 struct ClipOptions {
   cv::Rect crop;             // empty: whole frame (applied before scaling)
@@ -107,6 +109,9 @@ class Clip {
   std::unordered_map<int, std::pair<std::shared_ptr<const FramePyramid>, std::list<int>::iterator>>
       cache_;
   std::size_t decoded_ = 0, hits_ = 0;
+  // Reused buffers: the decoder's frame, its grey conversions, and evicted pyramids.
+  cv::Mat src_, grey8_, grey_;
+  std::vector<std::shared_ptr<FramePyramid>> spare_;
 };
 
 }  // namespace reenact
