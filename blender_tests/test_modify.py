@@ -257,6 +257,21 @@ class Modify(unittest.TestCase):
         self.assertLess(new["reenact_foot_slide_cm"][1], 1.0)
         self.assertGreater(new["reenact_foot_slide_cm"][0], 3.0)
 
+    def test_move_to_floor_on_a_moved_scaled_rig(self):
+        # The rig stands 0.5 m up at scale 2: the floor the artist types is a world height, so
+        # the planted feet's ground comes out there in world space, not in armature units.
+        from reenact import ops_modify
+        from reenact.core.foot_contact import ground_height
+
+        obj, act = _armature("walker", self.motion, "walk")
+        obj.location = (0.0, 0.0, 0.5)
+        obj.scale = (2.0, 2.0, 2.0)
+        self._select(obj)
+        self.assertEqual(bpy.ops.reenact.fix_foot_contact(use_floor=True, floor_height=0.2), {'FINISHED'})
+        out = ops_modify.motion_from_action(obj, obj.animation_data.action)
+        world_ground = 0.5 + 2.0 * ground_height(out)
+        self.assertAlmostEqual(world_ground, 0.2, delta=0.01)
+
     def test_errors_are_reported_not_raised(self):
         data = bpy.data.armatures.new("empty")
         obj = bpy.data.objects.new("empty", data)

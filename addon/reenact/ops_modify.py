@@ -474,7 +474,9 @@ class REENACT_OT_fix_foot_contact(_Modify, bpy.types.Operator):
         if not phases:
             raise ModifyError(f"no foot contacts found in '{action.name}' (raise the tolerances)")
         if self.use_floor:
-            floor = self.floor_height - arm.matrix_world.translation[2]  # armature space
+            # the world floor z = h in armature space (a moved and scaled rig; turns about Z only)
+            inv = np.linalg.inv(np.array(arm.matrix_world))
+            floor = float(inv[2, :3] @ np.array([*arm.matrix_world.translation[:2], self.floor_height]) + inv[2, 3])
         out, _ = fix_foot_contact(motion, phases, floor_height=floor, blend=self.blend or None,
                                   max_stretch=self.max_stretch)
         before, after = measures(motion, phases), measures(out, phases)
