@@ -54,6 +54,18 @@ class BvhExchange(unittest.TestCase):
             print(f"reenact: BVH round trip of '{name}' ({n} frames): largest joint error {err * 1000:.2f} mm")
             self.assertLess(err, 0.002)
 
+    def test_import_into_the_panels_library(self):
+        # "Save to Library" stores into the library the Action Library panel shows
+        path = os.path.join(OUT, "walk_for_library.bvh")
+        action_bvh.export_bvh(self.robot, library.load_actions(SAMPLE_LIB, ["walk"])["walk"], path)
+        lib = os.path.join(OUT, "imported_library.blend")
+        if os.path.exists(lib):
+            os.remove(lib)
+        bpy.context.scene.reenact_library.path = lib
+        bpy.context.view_layer.objects.active = self.robot
+        self.assertEqual(bpy.ops.reenact.import_bvh(filepath=path, name="walk_in", to_library=True), {'FINISHED'})
+        self.assertEqual(library.library_names(lib), ["walk_in"])
+
     def test_retarget_real_mocap(self):
         path = _harness.shared_path("data", "mocap", "bandai_dataset-1_walk_normal_001.bvh")
         if path is None:

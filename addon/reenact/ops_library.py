@@ -22,6 +22,11 @@ class REENACT_PG_library(bpy.types.PropertyGroup):
                          description="Library .blend shown here (empty: the preferences' library)")
 
 
+class _NoLibrary:
+    """For operators without their own library property: the panel's or preferences' library."""
+    library = ""
+
+
 def _path(op, context):
     from . import library
 
@@ -228,7 +233,8 @@ class REENACT_OT_import_bvh(bpy.types.Operator):
             stored = ""
             if self.to_library:
                 meta = act["reenact"].to_dict()
-                stored = library.save_action(act, None, meta, tags=("bvh",))
+                # the library the panel shows, as every other library operator uses
+                stored = library.save_action(act, _path(_NoLibrary, context), meta, tags=("bvh",))
         except (BvhError, ValueError, LibraryError, OSError) as exc:
             self.report({'ERROR'}, str(exc).splitlines()[0])
             return {'CANCELLED'}
