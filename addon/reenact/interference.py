@@ -178,7 +178,11 @@ class _PropTree:
     def depth(self, spheres, owner):
         """Deepest penetration of body spheres into the prop: (depth, segment)."""
         best = (-1e9, None)
-        for (x, y, z, r), seg in zip(spheres, owner):
+        # A sphere farther than its radius from the prop's bounding box cannot touch the prop:
+        # skip it before the per-sphere nearest-point and ray-parity queries (most of a body).
+        gap = np.linalg.norm(np.maximum(np.maximum(self.lo - spheres[:, :3], spheres[:, :3] - self.hi), 0.0), axis=1)
+        near = gap < spheres[:, 3]
+        for (x, y, z, r), seg in zip(spheres[near], owner[near]):
             hit = self.tree.find_nearest((x, y, z))
             if hit[0] is None:
                 continue
