@@ -105,7 +105,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     forward_kinematics(model, d, pose);
     landmark_positions(model, d);
     std::vector<SurfaceSample> samples;
-    sample_surface(model, d, cam, in.num(1e-3, 4.0), samples);
+    sample_surface(model, d, cam, in.num(1e-3, 0.3), samples);  // the tracker uses 0.05
     BodyRaster raster(model, in.small(3, 24));
     raster.render(model, d, cam);
     for (int y = raster.y0; y < raster.y1; y += 7)
