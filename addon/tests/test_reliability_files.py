@@ -174,7 +174,8 @@ def mutate_structure(rng, doc):
         elif op < 0.8:
             del parent[key]
         elif isinstance(parent, dict):
-            parent[rng.choice(["extra", "frames", "type", "segment", "plane", str(rng.random())])] = rng.choice(NASTY)
+            parent[rng.choice(["extra", "frames", "type", "segment", "plane", str(rng.random())])] = \
+                copy.deepcopy(rng.choice(NASTY))
         else:
             parent.append(copy.deepcopy(rng.choice(NASTY)))
     return doc
