@@ -196,9 +196,14 @@ def _character(context, scene, ch):
         with bpy.data.libraries.load(path, link=False) as (src, dst):
             if name not in src.objects:
                 raise ValueError(f"{path}: no object '{name}' for character '{ch.name}'")
-            dst.objects = list(src.objects)
+            names = list(src.objects)
+            dst.objects = list(names)
+        # by position, not by name: a clash renames the loaded rig ("hero.001"), and a name
+        # prefix could pick one of its children ("hero.body")
+        obj = dst.objects[names.index(name)]
         loaded = [o for o in dst.objects if o is not None]
-        obj = next(o for o in loaded if o.name == name or o.name.startswith(name + "."))
+        if obj is None:
+            raise ValueError(f"{path}: object '{name}' could not be loaded for character '{ch.name}'")
         if obj.type != 'ARMATURE':
             raise ValueError(f"{path}: object '{name}' is a {obj.type.lower()}, not an armature")
         keep = {obj} | set(obj.children_recursive)
