@@ -295,8 +295,9 @@ JointTrack2D joint_track_arg(const Model& m, const py::handle& obj, std::size_t 
   return t;
 }
 
-ClipOptions clip_options(const py::handle& crop, double scale, int levels, int cache_frames) {
+ClipOptions clip_options(const py::handle& crop, double scale, int levels, int cache_frames, bool normalize) {
   ClipOptions o;
+  o.normalize = normalize;
   if (!crop.is_none()) {
     const std::vector<int> c = crop.cast<std::vector<int>>();
     if (c.size() != 4) throw py::value_error("argument 'crop' must be (x, y, width, height)");
@@ -328,11 +329,12 @@ void wrap_track(py::module_& m) {
                    "A film clip read by frame number (0-based): grey float frames, image pyramids with gradients, "
                    "decoded once and kept in a bounded cache. `path`: video file, image-sequence pattern "
                    "('img_%04d.png') or the first file of a numbered sequence.")
-      .def(py::init([](const std::string& path, const py::object& crop, double scale, int levels, int cache_frames) {
-             return new Clip(path, clip_options(crop, scale, levels, cache_frames));
+      .def(py::init([](const std::string& path, const py::object& crop, double scale, int levels, int cache_frames,
+                       bool normalize) {
+             return new Clip(path, clip_options(crop, scale, levels, cache_frames, normalize));
            }),
            py::arg("path"), py::arg("crop") = py::none(), py::arg("scale") = 1.0, py::arg("levels") = 4,
-           py::arg("cache_frames") = 48)
+           py::arg("cache_frames") = 48, py::arg("normalize") = true)
       .def_property_readonly("path", &Clip::path)
       .def_property_readonly("frame_count", &Clip::frame_count)
       .def_property_readonly("width", &Clip::width)
@@ -341,7 +343,7 @@ void wrap_track(py::module_& m) {
       .def_property_readonly("decoded", &Clip::decoded, "frames decoded from the file so far")
       .def("__len__", &Clip::frame_count)
       .def("grey", [](Clip& c, int i) { return mat_to_numpy(c.grey(i)); }, py::arg("frame"),
-           "(H, W) float32 in [0, 1] after crop and scale")
+           "(H, W) float32 after crop and scale: [0, 1], or mean 0.45 / spread 0.2 when normalize=True")
       .def("level", [](Clip& c, int i, int level) {
              auto p = c.frame(i);
              if (level < 0 || level >= int(p->levels.size()))

@@ -199,7 +199,15 @@ cv::Mat Clip::decode(int index) {
     grey8 = src;
   const double range = grey8.depth() == CV_16U ? 65535.0 : (grey8.depth() == CV_8U ? 255.0 : 1.0);
   cv::Mat cropped = grey8(options_.crop);
-  cropped.convertTo(grey_, CV_32F, 1.0 / range);
+  if (options_.normalize) {
+    cv::Scalar mean, stddev;
+    cv::meanStdDev(cropped, mean, stddev);
+    const double sd = std::max(stddev[0], 1e-6 * range);
+    // grey = 0.45 + 0.2 (v - mean) / sd, in one conversion
+    cropped.convertTo(grey_, CV_32F, 0.2 / sd, 0.45 - 0.2 * mean[0] / sd);
+  } else {
+    cropped.convertTo(grey_, CV_32F, 1.0 / range);
+  }
   if (options_.scale != 1.0) {
     cv::Mat scaled;
     cv::resize(grey_, scaled, cv::Size(width_, height_), 0, 0,

@@ -44,7 +44,11 @@ TEST(track, per_frame_estimate_recovers_arm_swing) {
   std::vector<Pose> truth;
   for (int t = 0; t < F; ++t) truth.push_back(arm_swing_pose(sc.model, t));
   const std::string dir = temp_dir("track_swing");
-  Clip clip(render_clip(dir, sc.model, truth, {sc.cam}));
+  // These clips do not flicker; per-frame brightness normalisation (for old film) would only add
+  // the small gain changes of a moving arm over the background.
+  ClipOptions raw;
+  raw.normalize = false;
+  Clip clip(render_clip(dir, sc.model, truth, {sc.cam}), raw);
   TrackInput in;
   in.model = &sc.model;
   in.clip = &clip;
@@ -118,7 +122,9 @@ TEST(track, fast_swing_across_the_torso) {
   // The right arm sweeps 0.27 rad per frame (the hand moves ~10 px per frame) in front of the
   // torso: self-occlusion and large motion at once.
   SwingClip c(10, "track_fast", 3.0);
-  Clip clip(c.pattern());
+  ClipOptions raw;
+  raw.normalize = false;
+  Clip clip(c.pattern(), raw);
   const TrackResult r = track(c.input(clip), test_settings());
   ASSERT_EQ(r.status, TrackStatus::Ok) << r.error;
   double worst = 0, moved = 0;

@@ -58,6 +58,9 @@ struct ClipOptions {
   // OpenCV's own thread pool on these small images costs more than it gives (and spins on a
   // busy machine); the tracker is one thread. Sets cv::setNumThreads(1) process-wide when true.
   bool single_thread = true;
+  // Old film flickers: each frame's brightness and contrast are set to a common mean and
+  // spread (0.45 +- 0.2) so brightness constancy holds between frames.
+  bool normalize = true;
 };
 
 // A film clip readable by frame number (0-based). Not thread-safe; one tracker uses one Clip.
