@@ -88,7 +88,10 @@ def test_clip_reads_frames_and_reports_bad_paths(scene, tmp_path):
     clip = N.Clip(pattern)
     assert (clip.frame_count, clip.width, clip.height) == (10, W, H)
     g = clip.grey(3)
-    assert g.shape == (H, W) and g.dtype == np.float32 and 0 <= g.min() and g.max() <= 1
+    assert g.shape == (H, W) and g.dtype == np.float32
+    assert abs(g.mean() - 0.45) < 1e-3 and abs(g.std() - 0.2) < 1e-3  # flicker normalisation
+    raw = N.Clip(pattern, normalize=False).grey(3)
+    assert 0 <= raw.min() and raw.max() <= 1
     lvl = clip.level(3, 1)
     assert lvl.shape == (H // 2, W // 2, 3)
     assert clip.decode_all() == 10
