@@ -403,7 +403,10 @@ def summary(e2, e3, keyframes):
         mask[:] = True
     a2, a3 = e2[mask], e3[mask]
     return dict(px_median=float(np.median(a2)), px_p90=float(np.percentile(a2, 90)),
-                px_mean=float(a2.mean()), mpjpe_mm=float(a3.mean() * 1000))
+                px_mean=float(a2.mean()), mpjpe_mm=float(a3.mean() * 1000),
+                # per scored joint (in sm.SCORED_JOINTS order): a wave moves one arm only
+                per_joint_px_median=[round(float(v), 3) for v in np.median(a2, axis=0)],
+                per_joint_mm_mean=[round(float(v) * 1000, 1) for v in a3.mean(axis=0)])
 
 
 # --- the tracker (issue 4) ---------------------------------------------------------------------
@@ -640,15 +643,18 @@ def run_synthetic(args):
         if N is not None else _native_dof(motion),
         render_seconds=t_render, total_seconds=None,
         per_frame_px_median={k: np.round(v, 3).tolist() for k, v in per_frame.items()},
+        per_method=results,
     )
     out["total_seconds"] = time.time() - t_start
     _write_json(os.path.abspath(args.json_out), out)
     # table
-    print(f"{'method':10s} {'2D median px':>13s} {'2D p90 px':>10s} {'MPJPE mm':>9s}")
+    print(f"{'method':10s} {'2D median px':>13s} {'2D p90 px':>10s} {'MPJPE mm':>9s}  worst joint (median px)")
     for mode in ("full", "paper", "interp"):
         if mode in results:
             r = results[mode]
-            print(f"{mode:10s} {r['px_median']:13.2f} {r['px_p90']:10.2f} {r['mpjpe_mm']:9.1f}")
+            w = int(np.argmax(r["per_joint_px_median"]))
+            print(f"{mode:10s} {r['px_median']:13.2f} {r['px_p90']:10.2f} {r['mpjpe_mm']:9.1f}  "
+                  f"{names[w]} {r['per_joint_px_median'][w]:.1f}")
     print(f"frames {n}, keyframes {keyframes}, decode {dec_fps:.0f} fps, "
           f"track {out['track_fps'] if out['track_fps'] else '-'} fps, render {t_render:.0f} s, "
           f"total {out['total_seconds']:.0f} s; mocap->model joints {motion['mocap_mm']:.1f} mm")
