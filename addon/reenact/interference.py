@@ -204,6 +204,8 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
         props = [o for o in scene.objects if o.type == 'MESH' and o.visible_get() and not _is_floor(o)
                  and not _is_body_mesh(o)]
     frames = frames or range(scene.frame_start, scene.frame_end + 1, max(step, 1))
+    if len(frames) == 0:
+        return []
     bodies = [_Body(c) for c in characters]
     solid_distance = _native_distance() if use_native else None
     depsgraph = bpy.context.evaluated_depsgraph_get()

@@ -106,7 +106,7 @@ class REENACT_OT_check_interference(bpy.types.Operator):
 
 # -- interference at placement time: after the artist moves a character or prop (G/R in the
 # viewport), a debounced check over the scene range (sub-sampled to at most ~60 frames).
-_pending = {"scene": None}
+_pending = {"scene": None, "running": False}
 
 
 def _placement_check():
@@ -118,7 +118,12 @@ def _placement_check():
         if scene is None or not getattr(scene, "reenact_check_on_placement", False):
             return None
         step = max(1, (scene.frame_end - scene.frame_start + 1) // 60)
-        found = interference.check(scene, step=step)
+        # the check steps through frames: its own pose updates must not queue another check
+        _pending["running"] = True
+        try:
+            found = interference.check(scene, step=step)
+        finally:
+            _pending["running"] = False
         scene["reenact_interference"] = [r.describe() for r in found]
     except (ReferenceError, RuntimeError, ValueError) as exc:
         print(f"reenact: placement check skipped: {exc}")
@@ -126,7 +131,8 @@ def _placement_check():
 
 
 def _on_depsgraph(scene, depsgraph):
-    if not getattr(scene, "reenact_check_on_placement", False) or bpy.context.screen is None:
+    if (_pending["running"] or not getattr(scene, "reenact_check_on_placement", False)
+            or bpy.context.screen is None):
         return
     if getattr(bpy.context.screen, "is_animation_playing", False):
         return
