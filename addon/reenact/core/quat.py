@@ -131,7 +131,7 @@ def from_matrix(m):
 
 # Names used by the BVH reader (core/bvh.py).
 quat_from_matrix = from_matrix
-matrix_from_quat = None  # set below, after to_matrix's alias
+matrix_from_quat = to_matrix
 
 
 def _axis_matrix(axis, angle):
@@ -178,9 +178,6 @@ def euler_from_matrix(m, order):
         a = np.where(lock, a_lock, a)
         c = np.where(lock, 0.0, c)
     return np.stack([a, b, c], axis=-1)
-
-
-matrix_from_quat = to_matrix
 
 
 def between(a, b):
