@@ -515,7 +515,7 @@ def _write_json(path, data):
 COLOURS = {"full": (40, 40, 220), "paper": (200, 120, 0), "interp": (0, 160, 0)}
 
 
-def plot(path, series, keyframes, frames_dir, numbers, truth2d, est2d, title):
+def plot(path, series, keyframes, frames_dir, numbers, truth2d, est2d, title, labels=None):
     import cv2
     Wp, Hp = 1200, 360
     img = np.full((Hp, Wp, 3), 255, np.uint8)
@@ -535,10 +535,11 @@ def plot(path, series, keyframes, frames_dir, numbers, truth2d, est2d, title):
     cv2.putText(img, title, (x0, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
     cv2.putText(img, "median 2D joint error (px) per frame; grey lines = keyframes; frame ->",
                 (x0, Hp - 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
-    lx = x1 - 260
+    lx = x1 - 330
     for i, name in enumerate(series):
         cv2.line(img, (lx, y0 + 15 + 18 * i), (lx + 30, y0 + 15 + 18 * i), COLOURS.get(name, (0, 0, 0)), 2)
-        cv2.putText(img, name, (lx + 36, y0 + 20 + 18 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+        cv2.putText(img, (labels or {}).get(name, name), (lx + 36, y0 + 20 + 18 * i),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
     # overlay strip: truth (green) vs estimate (red) on a few frames away from keyframes
     picks = [i for i in np.linspace(0, len(numbers) - 1, 6).astype(int)][1:5]
     tiles = []
@@ -664,7 +665,9 @@ def run_synthetic(args):
         est2d = {j: project(cam["cam_from_world"], cam["f"], cam["cx"], cam["cy"], est_joints[show][j])[0]
                  for j in names}
         plot(os.path.abspath(args.plot), per_frame, keyframes, look_dir, numbers, truth2d, est2d,
-             f"{os.path.basename(args.bvh)}  {W}x{H} {args.look}  overlay: green truth, red {show}")
+             f"{os.path.basename(args.bvh)}  {W}x{H} {args.look}  overlay: green truth, red {show}",
+             {m: f"{m} ({i['status']}: {i['unsolved_frames']} frames held)" for m, i in track_info.items()
+              if i["status"] != "ok"})
     return 0
 
 
