@@ -271,7 +271,7 @@ def test_track_bad_clip_named_first(tmp_path):
     for case, clip in _bad_clips(tmp_path / "clips").items():
         # Everything else is wrong too (no shot, no model): the clip must be named first.
         rc, _, err = run_cli("track", "--clip", clip, "--alignment", tmp_path / "absent.json",
-                             "--json", tmp_path / "o.json", bootstrap=True)
+                             "--json", tmp_path / "o.json", bootstrap=(case == "missing"))
         line = assert_one_line_error(rc, err, clip.name, progress_ok=True)
         assert line.removeprefix("reenact: error: ").startswith(str(clip)), f"{case}: not named first: {line}"
 
