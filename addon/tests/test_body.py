@@ -228,7 +228,10 @@ def test_point_jacobian_in_camera_frame(human):
     cam = _native.Camera(800.0, 320.0, 240.0, 640, 480, T)
     pose = _native.Pose(human)
     W = _native.forward_kinematics(human, pose)
-    p = W[7][:3, 3]
+    # a point off the joint centre, so segment 7's own joint columns are not all zero
+    p = W[7][:3, :3] @ np.array([0.03, 0.1, 0.02]) + W[7][:3, 3]
     Jw = _native.point_jacobian(human, pose, 7, p)
+    k = human.idx_v[7]
+    assert np.abs(Jw[:, k:k + 3]).max() > 0.05  # hand.L's own ball joint moves the point
     Jc = _native.point_jacobian(human, pose, 7, p, camera=cam)
     np.testing.assert_allclose(Jc, T[:3, :3] @ Jw, atol=1e-12)
