@@ -39,7 +39,7 @@ def _job(out):
                                     "turn": act(turn, ["turn"])}}},
         "modify": [{"op": "chase", "character": "monster", "target": "heroine", "frames": [1, 126]},
                    {"op": "chase", "character": "monster", "target": "heroine", "frames": [189, 300]},
-                   {"op": "feet", "character": "monster", "keep": [[132, 188]]}, {"op": "feet", "character": "heroine"}],
+                   {"op": "feet", "character": "monster", "keep": [[132, 188]]}, {"op": "feet", "character": "heroine", "ankle_floor": 0.08 * 1.65 / 1.75}],
         "render": {"resolution": [160, 90], "samples": 1, "frame_step": 3, "out": os.path.join(out, "frames")},
         "interference_step": 6,
     }

@@ -235,11 +235,15 @@ def run_job(job, job_path="<job>"):
                          use_scene_constraints=False)
             keep_ranges(obj, source, obj.animation_data.action, m["keep"], m.get("blend", 4))
         elif m["op"] == "feet":
-            # the actions already stand on z = 0 (tracked floor); contacts are detected from foot
-            # height and speed (the robot rig has no toe joint, so "Move to Floor" would put the
-            # ankles, not the soles, on the floor)
-            run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=False,
-                         use_scene_constraints=False)
+            # contacts detected from foot height and speed. The robot rig has no toe joint, so
+            # "Move to Floor" puts the ANKLES at floor_height: given the ankle's height over a flat
+            # sole (`ankle_floor`), the soles land on z = 0; without it the floor stays as tracked.
+            if "ankle_floor" in m:
+                run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=True,
+                             floor_height=float(m["ankle_floor"]), use_scene_constraints=False)
+            else:
+                run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=False,
+                             use_scene_constraints=False)
         else:
             raise ValueError(f"{job_path}: modify: unknown op '{m['op']}'")
         after = root_path(context, obj, frames)
