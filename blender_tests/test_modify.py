@@ -178,6 +178,20 @@ class Modify(unittest.TestCase):
         scene.frame_set(1)
         orig = bpy.data.actions["walk"].fcurves.find('pose.bones["UpperArm_R"].rotation_quaternion', index=1)
         self.assertAlmostEqual(obj.pose.bones["UpperArm_R"].rotation_quaternion[1], orig.evaluate(1), places=5)
+        # a second keyframe added while the warp result plays joins the first one
+        scene.frame_set(120)
+        pb = obj.pose.bones["Forearm_L"] if "Forearm_L" in obj.pose.bones else obj.pose.bones["UpperArm_L"]
+        pb.rotation_quaternion = Quaternion((0, 1, 0), 0.7) @ pb.rotation_quaternion
+        goal2 = np.array(pb.rotation_quaternion)
+        self.assertEqual(bpy.ops.reenact.add_warp_key(), {'FINISHED'})
+        self.assertNotIn("walk.warp.edits", bpy.data.actions)
+        self.assertEqual(bpy.ops.reenact.warp_motion(anchors="1, 190"), {'FINISHED'})
+        self.assertEqual(obj.animation_data.action.name, "walk.warp.001")
+        scene.frame_set(120)
+        self.assertGreater(abs(np.dot(np.array(pb.rotation_quaternion), goal2)), 1 - 1e-6)
+        scene.frame_set(60)
+        got = np.array(obj.pose.bones["UpperArm_R"].rotation_quaternion)
+        self.assertGreater(abs(np.dot(got, goal)), 1 - 1e-6)
 
     def test_potential_field_avoids_the_other_walker(self):
         from reenact.core.motion import heading

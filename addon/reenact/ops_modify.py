@@ -195,6 +195,21 @@ class _Modify:
 EDITS_SUFFIX = ".edits"
 
 
+def _warp_source(action):
+    """The action Warp Motion starts from: re-run on its own result, the original again."""
+    if action.get("reenact_modified_from") and action.name.endswith(".warp"):
+        return bpy.data.actions.get(action["reenact_modified_from"], action)
+    return action
+
+
+def _edits_of(action):
+    """The warp keyframe edits of `action`: those stored under the action warping starts from
+    (so a key added while the warp result plays is not lost), else under its source's name."""
+    source = _warp_source(action)
+    return (bpy.data.actions.get(source.name + EDITS_SUFFIX)
+            or bpy.data.actions.get(action.get("reenact_modified_from", action.name) + EDITS_SUFFIX))
+
+
 class REENACT_OT_add_warp_key(bpy.types.Operator):
     """Store the armature's current pose at this frame as a motion-warping keyframe edit"""
     bl_idname = "reenact.add_warp_key"
@@ -211,7 +226,7 @@ class REENACT_OT_add_warp_key(bpy.types.Operator):
         except ModifyError as e:
             self.report({'ERROR'}, str(e))
             return {'CANCELLED'}
-        name = action.name + EDITS_SUFFIX
+        name = _warp_source(action).name + EDITS_SUFFIX
         edits = bpy.data.actions.get(name) or bpy.data.actions.new(name)
         edits.use_fake_user = True
         f = context.scene.frame_current
@@ -276,11 +291,8 @@ class REENACT_OT_warp_motion(_Modify, bpy.types.Operator):
         from .core.warp import warp
 
         arm, action = _active_armature(context)
-        edits_action = bpy.data.actions.get(action.get("reenact_modified_from", action.name) + EDITS_SUFFIX) \
-            or bpy.data.actions.get(action.name + EDITS_SUFFIX)
-        if action.get("reenact_modified_from") and action.name.endswith(".warp"):
-            # re-running on our own result: start again from the original
-            action = bpy.data.actions.get(action["reenact_modified_from"], action)
+        edits_action = _edits_of(action)
+        action = _warp_source(action)  # re-running on our own result: start again from the original
         motion = motion_from_action(arm, action)
         edits = _edits_from_action(arm, action, motion, edits_action) if edits_action else []
         pairs = [(o - motion.frame_start, s - motion.frame_start) for o, s in _pairs(self.time_warp)]
