@@ -90,6 +90,8 @@ def load(path, clip=None, constraints_path=None):
         if not isinstance(extra, list):
             raise ShotError(f"{constraints_path}: expected a list of constraints "
                             "or {\"constraints\": [...]}")
+        for i, c in enumerate(extra):  # errors name the constraints file, not the shot
+            validate_constraint(constraints_path, f"constraints[{i}]", c)
         if not isinstance(data, dict):
             raise ShotError(f"{path}: expected a JSON object at the top level")
         data = dict(data, constraints=list(data.get("constraints") or []) + extra)
