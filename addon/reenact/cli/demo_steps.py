@@ -272,7 +272,38 @@ def native_track(shot, a, b, progress=None):
                        "confidence": float(res["confidence"][i])})
     if not frames:
         raise ReenactError(f"tracking {shot['clip']}: no frame solved ({res['status']}: {res.get('error', '')})")
+    frames, rejected = plausible(shot, model, frames, a, b)
+    if rejected:
+        _say(f"tracked frames {rejected} rejected: their joints land more than 12 % of the body's "
+             "height in pixels from the keyframes' interpolation (a lost track)")
     return fill_unsolved(frames, a, b), res["status"], res.get("error", "")
+
+
+def plausible(shot, model, frames, a, b, fraction=0.12):
+    """Drop tracked frames whose projected joints are, by median, farther than `fraction` of the
+    actor's height in pixels from the keyframes' interpolation: a track that was lost (limbs
+    flung away, body fallen over) between sound keyframes. Returns (kept frames, rejected)."""
+    from ..core import trackjob as TJ
+
+    keys = {k["frame"] for k in shot["keyframes"]}
+    interp = {fr["frame"]: fr for fr in interpolate(shot, a, b)}
+    kept, rejected = [], []
+    for fr in frames:
+        f = fr["frame"]
+        if f in keys:
+            kept.append(fr)
+            continue
+        cam = TJ.native_camera(shot["camera"], TJ.shot_cam(shot, f))
+        got = TJ.project_joints(model, cam, TJ.to_native_pose(model, fr))
+        ref = TJ.project_joints(model, cam, TJ.to_native_pose(model, interp[f]))
+        names = [n for n in ref if n in got]
+        ys = np.array([ref[n][1] for n in names])
+        d = np.median([np.hypot(got[n][0] - ref[n][0], got[n][1] - ref[n][1]) for n in names])
+        if d <= fraction * max(1.0, np.ptp(ys)):
+            kept.append(fr)
+        else:
+            rejected.append(f)
+    return kept, rejected
 
 
 def fill_unsolved(frames, a, b):
@@ -305,7 +336,7 @@ def track(name, shot, force_interpolate=False):
     method = "tracker" if tracker_ready() and not force_interpolate else "interpolated"
     native_so = [os.path.join(ROOT, "addon", "reenact", f) for f in os.listdir(os.path.join(ROOT, "addon", "reenact"))
                  if f.startswith("_native")]
-    key = _sha(name, method, shot, _file_key(shot["clip"]),
+    key = _sha(name, method, "gate-0.12", shot, _file_key(shot["clip"]),
                [int(os.path.getmtime(p)) for p in native_so] if method == "tracker" else 0)
     path = os.path.join(CACHE, f"track-{name}-{key}.json")
     if os.path.exists(path):
