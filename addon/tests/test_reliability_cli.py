@@ -289,6 +289,8 @@ def test_track_bad_shot_files(tmp_path):
                      ' "keyframes": [{"frame": 1, "root_translation": [0,0,0], "rotations": {}}]}')
     bad_json = tmp_path / "bad.json"
     bad_json.write_text('{"camera": {\n  "focal_px": 100,\n}')
+    fly = tmp_path / "fly.json"
+    fly.write_text('{"constraints": [{"type": "fly", "segment": "pelvis", "frames": [1, 2]}]}')
     corrupt = tmp_path / "shot.blend"
     corrupt.write_bytes(random.Random(8).randbytes(5000))
     cases = [
@@ -296,6 +298,7 @@ def test_track_bad_shot_files(tmp_path):
         (("track", tmp_path / "absent.blend"), "absent.blend: file not found"),
         (("track", "--clip", clip, "--alignment", bad_json), f"{bad_json}:3:1"),
         (("track", "--clip", clip, "--alignment", align, "--constraints", bad_json), f"{bad_json}:3:1"),
+        (("track", "--clip", clip, "--alignment", align, "--constraints", fly), f"{fly}: constraints[0].type"),
         (("track", "--clip", clip, "--alignment", align, "--range", "1:500"), "frames 1-500"),
         (("track", "--clip", clip, "--alignment", align, "--json", tmp_path / "no" / "o.json"), "o.json: the output folder"),
     ]
