@@ -467,9 +467,31 @@ TrackResult track(const TrackInput& in, const TrackSettings& settings, const Pro
 // ---------------------------------------------------------------------------------------------
 // Sequential tracking (forward or backward) with divergence detection
 
+namespace {
+
+// Per segment: how far (m) its joint reaches at rest, to the farthest solid tip or landmark of
+// the segment and its descendants. A turn of w rad moves that point about reach * w.
+std::vector<double> segment_reach(const Model& model) {
+  Data d(model);
+  forward_kinematics(model, d, Pose::rest(model));
+  const int n = int(model.size());
+  std::vector<double> reach(n, 0.0);
+  auto spread = [&](int seg, const Vec3& p_world) {
+    for (int k = seg; k >= 0; k = model.segments[k].parent)
+      reach[k] = std::max(reach[k], (p_world - d.world_from_segment[k].translation()).norm());
+  };
+  for (int k = 0; k < n; ++k)
+    spread(k, d.world_from_segment[k] * Vec3(0, model.segments[k].solid.length, 0));
+  for (const Landmark& l : model.landmarks) spread(l.segment, d.world_from_segment[l.segment] * l.p_segment);
+  return reach;
+}
+
+}  // namespace
+
 Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int from, int to,
                        const Pose& pose_from, const Pose* before, const ProgressFn& poll) {
   const Model& model = *in.model;
+  const std::vector<double> reach = segment_reach(model);
   Clip& clip = *in.clip;
   const int dir = to >= from ? 1 : -1;
   std::vector<Pose> poses{pose_from};
@@ -508,15 +530,30 @@ Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracke
         why = "the image residual exploded (" + std::to_string(est.residual) + ", median " + std::to_string(med) + ")";
     }
     if (why.empty()) {
-      for (const Segment& seg : model.segments) {
-        const double step = est.qdot.segment(seg.idx_v, seg.nv).norm();
+      // A joint turn counts as impossible only when it moves some point of the body more than
+      // max_root_step: a small, poorly observed segment (a hand at a fast punch, a foot) can flip
+      // while the rest of the body tracks well. Such a segment is held at the previous frame's
+      // rotation instead of ending the interval (the keyframe refinement and the next frames
+      // re-fit it); a big segment's impossible turn is still divergence.
+      std::vector<int> held;
+      for (std::size_t k = 0; k < model.size() && why.empty(); ++k) {
+        const Segment& seg = model.segments[k];
         if (seg.joint == JointType::Root) {
           if (est.qdot.segment<3>(seg.idx_v).norm() > s.max_root_step) why = "the root moved too far in one frame";
-          if (est.qdot.segment<3>(seg.idx_v + 3).norm() > s.max_joint_step) why = "the root turned too far in one frame";
-        } else if (step > s.max_joint_step) {
-          why = "segment '" + seg.name + "' turned too far in one frame";
+          else if (est.qdot.segment<3>(seg.idx_v + 3).norm() > s.max_joint_step) why = "the root turned too far in one frame";
+          continue;
         }
+        const double step = est.qdot.segment(seg.idx_v, seg.nv).norm();
+        if (step <= s.max_joint_step) continue;
+        if (step * reach[k] > s.max_root_step) why = "segment '" + seg.name + "' turned too far in one frame";
+        else held.push_back(int(k));
       }
+      if (why.empty())
+        for (int k : held) {
+          const Segment& seg = model.segments[k];
+          est.pose.rotations[k] = poses.back().rotations[k];
+          est.qdot.segment(seg.idx_v, seg.nv).setZero();
+        }
     }
     if (!why.empty()) {
       st.failed_frame = g;

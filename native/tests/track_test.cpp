@@ -230,3 +230,34 @@ TEST(track, bad_input_is_rejected_naming_the_argument) {
   in.last_frame = 7;
   EXPECT_THROW(track(in, test_settings()), std::out_of_range);
 }
+
+TEST(track, small_segment_over_the_turn_limit_is_held_not_divergence) {
+  // With a 0.03 rad limit the swinging right arm (0.095 rad per frame) is "too fast", but its
+  // turn moves the hand only ~6 cm: the arm is held at the keyframe's rotation, the rest tracks.
+  SwingClip c(6, "track_hold");
+  ClipOptions raw;
+  raw.normalize = false;
+  Clip clip(c.pattern(), raw);
+  TrackSettings s = test_settings();
+  s.max_joint_step = 0.03;
+  const TrackResult r = track(c.input(clip), s);
+  ASSERT_EQ(r.status, TrackStatus::Ok) << r.error;
+  EXPECT_EQ(r.frames_done, 6);
+  const int arm = c.sc.model.segment_index("upper_arm.R");
+  for (int t = 1; t < 6; ++t)
+    EXPECT_LT(r.poses[t].rotations[arm].angularDistance(c.truth[0].rotations[arm]), 1e-9) << t;
+}
+
+TEST(track, big_segment_over_the_turn_limit_still_diverges) {
+  // The same swing with a 3 cm jump bound: the upper arm's turn moves the hand too far.
+  SwingClip c(6, "track_big_turn");
+  ClipOptions raw;
+  raw.normalize = false;
+  Clip clip(c.pattern(), raw);
+  TrackSettings s = test_settings();
+  s.max_joint_step = 0.03;
+  s.max_root_step = 0.03;
+  const TrackResult r = track(c.input(clip), s);
+  EXPECT_EQ(r.status, TrackStatus::Diverged);
+  EXPECT_NE(r.error.find("frame 1: segment 'upper_arm.R' turned too far"), std::string::npos) << r.error;
+}

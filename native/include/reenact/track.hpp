@@ -48,7 +48,9 @@ struct TrackSettings {
   double joint_track_weight = 20.0;  // one 2D joint observation ~ this many sample points
   double joint_track_sigma = 2.0;    // pixels
   // Divergence: residual above this multiple of the running median (and above 0.08), a root
-  // step above max_root_step metres or a joint step above max_joint_step radians per frame.
+  // step above max_root_step metres or a joint step above max_joint_step radians per frame that
+  // moves some point of the body (its reach at rest x the angle) more than max_root_step. A
+  // smaller segment over max_joint_step (a hand) is held at the previous frame's rotation.
   double divergence_factor = 6.0;
   double max_root_step = 0.5;
   double max_joint_step = 1.5;
