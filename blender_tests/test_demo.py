@@ -14,6 +14,21 @@ import _harness  # noqa: E402
 VTEST = "/usr/share/doc/opencv-doc/examples/data/vtest.avi"
 
 
+def _scene_copy(scene_dir, out):
+    """The sample's scene file with its libraries, schedules and frames redirected into this
+    test's folder: the demo's own libraries (out/demo/library) need not exist on a clean clone."""
+    with open(os.path.join(scene_dir, "scene.toml")) as f:
+        text = f.read()
+    text = text.replace('"../../out/demo/library/', '"' + os.path.join(out, "library") + "/")
+    text = text.replace('"../../out/demo/frames"', '"' + os.path.join(out, "frames") + '"')
+    for name in ("monster.schedule", "heroine.schedule"):
+        text = text.replace(f'"{name}"', '"' + os.path.join(scene_dir, name) + '"')
+    path = os.path.join(out, "scene.toml")
+    with open(path, "w") as f:
+        f.write(text)
+    return path
+
+
 def _job(out):
     from reenact.cli import demo_steps as D
     S = D.SCENE_DIR
@@ -25,7 +40,7 @@ def _job(out):
     act = lambda poses, tags: {"poses": poses, "residuals": [0.0] * len(poses), "metadata": {"source": "test"},
                                "tags": tags, "description": ""}
     return {
-        "scene": os.path.join(S, "scene.toml"),
+        "scene": _scene_copy(S, out),
         "blend": os.path.join(out, "demo_test.blend"),
         "characters": {
             "monster": {"height": 2.1, "library": os.path.join(out, "library", "monster.blend"),

@@ -5,7 +5,8 @@ import subprocess
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+# realpath: inside Blender the add-on is reached through build/blender_scripts/addons/reenact.
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__)))))
 ADDON_DIR = os.path.join(ROOT, "addon", "reenact")
 BUILD_DIR = os.path.join(ROOT, "build")
 OUT_DIR = os.path.join(ROOT, "out")
