@@ -1,14 +1,15 @@
 """GUI test under Xvfb: the Clip Editor showing the clip with our Reenact panels in its sidebar,
 next to a camera view with the robot model's solids over the clip. The window is saved to
 out/tests/gui_clip_editor.png (a test artifact) and out/screenshots/clip_editor.png (for the
-README), then checked: the operators ran, and the sidebar region is not empty (its pixels vary
-and differ from a blank panel)."""
+README), then checked: the operators ran, the Reenact Clip Editor panels were really drawn (not
+only some sidebar), and the sidebar region is not blank."""
 import os
 import shutil
 import sys
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _gui  # noqa: E402
 import _harness  # noqa: E402
 
 import bpy  # noqa: E402
@@ -18,6 +19,9 @@ SHOT = os.path.join(_harness.OUT, "gui_clip_editor.png")            # sidebar sc
 SHOT_TOP = os.path.join(_harness.OUT, "gui_clip_editor_top.png")    # sidebar top: model, alignment
 README_COPY = os.path.join(_harness.ROOT, "out", "screenshots", "clip_editor.png")
 STATE = {}
+# the Clip Editor sidebar's Reenact tab, top to bottom (addon/reenact/ui.py)
+CLIP_PANELS = ("REENACT_PT_clip_status", "REENACT_PT_clip_model", "REENACT_PT_clip_align",
+               "REENACT_PT_clip_constraints", "REENACT_PT_clip_track")
 
 
 def _setup():
@@ -26,6 +30,7 @@ def _setup():
     from reenact import ops_model
 
     bpy.context.preferences.view.show_splash = False  # runs before Blender opens the splash
+    STATE["drawn"] = _gui.record_draws(*(getattr(bpy.types, name) for name in CLIP_PANELS))
     robot, clip = tw.build_shot()
     scene = bpy.context.scene
     scene.frame_set(1)
@@ -197,7 +202,7 @@ def _shoot():
         STATE["shot"] = True
     except Exception as exc:  # noqa: BLE001 - reported by the test
         STATE["error"] = repr(exc)
-    _run_checks()
+    _gui.run_checks(MODULE, STATE)
     return None
 
 
@@ -224,33 +229,13 @@ class ClipEditorScreenshot(unittest.TestCase):
         self.assertNotIn("error", STATE, STATE.get("error"))
         self.assertTrue(os.path.getsize(SHOT) > 10000)
 
-    def test_panel_region_not_empty(self):
-        img = bpy.data.images.load(SHOT)
-        w, h = img.size
-        px = img.pixels[:]
-        x0, y0, rw, rh = STATE["ui_rect"]
-        # the sidebar region in window pixels (image rows start at the bottom, as region.y)
-        values = []
-        for y in range(max(0, y0 + 10), min(h, y0 + rh - 10), 3):
-            for x in range(max(0, x0 + 5), min(w, x0 + rw - 5), 3):
-                i = 4 * (y * w + x)
-                values.append(px[i] + px[i + 1] + px[i + 2])
-        self.assertGreater(len(values), 100)
-        mean = sum(values) / len(values)
-        var = sum((v - mean) ** 2 for v in values) / len(values)
-        print(f"reenact: screenshot {w}x{h}, sidebar {rw}x{rh} px, pixel variance {var:.4f}")
+    def test_reenact_panels_drawn(self):
+        self.assertNotIn("error", STATE, STATE.get("error"))
+        # the Reenact panels themselves were drawn, not only some sidebar (another tab, or blank)
+        self.assertEqual(STATE["drawn"], set(CLIP_PANELS))
+        n, var = _gui.sidebar_variance(SHOT, STATE["ui_rect"])
+        self.assertGreater(n, 100)
         self.assertGreater(var, 1e-3, "the Reenact sidebar looks blank")
-
-
-def _run_checks():
-    try:
-        _harness.run(MODULE)
-    except SystemExit as exc:
-        STATE["exit"] = exc.code
-    sys.stdout.flush()
-    if STATE.get("exit"):
-        os._exit(int(STATE["exit"]))  # a failure's exit code (quit_blender would exit 0)
-    bpy.ops.wm.quit_blender()
 
 
 def _relaunch_with_event_simulation():
