@@ -2,6 +2,7 @@
 test runner (REENACT_TEST_RESULT) and exit non-zero on failure (--python-exit-code 1)."""
 import json
 import os
+import subprocess
 import sys
 import unittest
 
@@ -15,6 +16,15 @@ def shared_path(*parts):
     """A file under ../shared, or None (tests then skip with a message)."""
     p = os.path.join(SHARED, *parts)
     return p if os.path.exists(p) else None
+
+
+def reenact_cli(*args, timeout=600):
+    """`./reenact ARGS...` as a subprocess, as an artist would run it: (returncode, stdout,
+    stderr). The child must not write this test's result file, so its path is not passed on."""
+    env = {k: v for k, v in os.environ.items() if k != "REENACT_TEST_RESULT"}
+    proc = subprocess.run([os.path.join(ROOT, "reenact"), *args], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, env=env, timeout=timeout)
+    return proc.returncode, proc.stdout, proc.stderr
 
 
 def run(module_name="__main__"):

@@ -6,7 +6,6 @@ import hashlib
 import math
 import os
 import shutil
-import subprocess
 import sys
 import unittest
 
@@ -22,14 +21,6 @@ from reenact.core import scene_file as sf  # noqa: E402
 
 SAMPLE = os.path.join(_harness.ROOT, "sample_scenes", "two_walkers")
 OUT = os.path.join(_harness.OUT, "compose")
-
-
-def _cli(*args):
-    env = dict(os.environ)
-    env.pop("REENACT_TEST_RESULT", None)
-    proc = subprocess.run([os.path.join(_harness.ROOT, "reenact"), *args], stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, env=env, timeout=600)
-    return proc.returncode, proc.stderr
 
 
 def _copy_sample(name):
@@ -210,7 +201,7 @@ class BadScenes(unittest.TestCase):
         digest = hashlib.sha256(open(out, "rb").read()).hexdigest()
         lib = os.path.join(d, "actions.blend")
         lib_digest = hashlib.sha256(open(lib, "rb").read()).hexdigest()
-        rc, err = _cli("compose", os.path.join(d, "scene.toml"), "--out", out)
+        rc, _, err = _harness.reenact_cli("compose", os.path.join(d, "scene.toml"), "--out", out)
         self.assertEqual(rc, 1)
         lines = err.strip().splitlines()
         self.assertEqual(len(lines), 1, err)
@@ -223,7 +214,8 @@ class BadScenes(unittest.TestCase):
         d = _copy_sample("bad_line")
         with open(os.path.join(d, "monster.schedule"), "a") as f:
             f.write("60     walk   -2\n")
-        rc, err = _cli("compose", os.path.join(d, "scene.toml"), "--out", os.path.join(d, "x.blend"))
+        rc, _, err = _harness.reenact_cli("compose", os.path.join(d, "scene.toml"),
+                                          "--out", os.path.join(d, "x.blend"))
         self.assertEqual(rc, 1)
         self.assertEqual(len(err.strip().splitlines()), 1, err)
         self.assertIn("monster.schedule:6:15: expected a speed > 0", err)
@@ -233,7 +225,8 @@ class BadScenes(unittest.TestCase):
         d = _copy_sample("bad_scene")
         with open(os.path.join(d, "scene.toml"), "a") as f:
             f.write("\n[[props]]\nprimitive = \"torus\"\n")
-        rc, err = _cli("compose", os.path.join(d, "scene.toml"), "--out", os.path.join(d, "x.blend"))
+        rc, _, err = _harness.reenact_cli("compose", os.path.join(d, "scene.toml"),
+                                          "--out", os.path.join(d, "x.blend"))
         self.assertEqual(rc, 1)
         self.assertRegex(err, r"scene\.toml:\d+:1: props\[1\]\.primitive: expected one of")
 

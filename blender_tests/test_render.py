@@ -18,14 +18,6 @@ SAMPLE = os.path.join(_harness.ROOT, "sample_scenes", "two_walkers")
 OUT = os.path.join(_harness.OUT, "render")
 
 
-def _cli(*args):
-    env = dict(os.environ)
-    env.pop("REENACT_TEST_RESULT", None)
-    proc = subprocess.run([os.path.join(_harness.ROOT, "reenact"), *args], stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, env=env, timeout=600)
-    return proc.returncode, proc.stdout, proc.stderr
-
-
 def _mp4_frames(path):
     proc = subprocess.run(["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0",
                            "-show_entries", "stream=nb_read_frames,width,height", "-of", "json", path],
@@ -42,7 +34,7 @@ class Render(unittest.TestCase):
 
     def test_render_scene_file_resumable(self):
         out = os.path.join(OUT, "frames")
-        rc, _, err = _cli("render", os.path.join(SAMPLE, "scene.toml"), "--out", out,
+        rc, _, err = _harness.reenact_cli("render", os.path.join(SAMPLE, "scene.toml"), "--out", out,
                           "--frames", "40:42", "--samples", "1", "--resolution", "64x48")
         self.assertEqual(rc, 0, err)
         for f in (40, 41, 42):
@@ -58,14 +50,14 @@ class Render(unittest.TestCase):
         print(f"reenact: rendered 3 PNGs 64x48 and scene.mp4 with {n} frames")
         # Resume: all there -> nothing rendered; a missing and a truncated frame -> those two.
         mtime = os.path.getmtime(os.path.join(out, "frame_0040.png"))
-        rc, _, err = _cli("render", os.path.join(SAMPLE, "scene.toml"), "--out", out,
+        rc, _, err = _harness.reenact_cli("render", os.path.join(SAMPLE, "scene.toml"), "--out", out,
                           "--frames", "40:42", "--samples", "1", "--resolution", "64x48", "--no-video")
         self.assertEqual(rc, 0, err)
         self.assertIn("0 frames rendered, 3 already there", err)
         os.remove(os.path.join(out, "frame_0041.png"))
         with open(os.path.join(out, "frame_0042.png"), "r+b") as f:
             f.truncate(100)
-        rc, _, err = _cli("render", os.path.join(SAMPLE, "scene.toml"), "--out", out,
+        rc, _, err = _harness.reenact_cli("render", os.path.join(SAMPLE, "scene.toml"), "--out", out,
                           "--frames", "40:42", "--samples", "1", "--resolution", "64x48")
         self.assertEqual(rc, 0, err)
         self.assertIn("2 frames rendered, 1 already there", err)
@@ -74,7 +66,7 @@ class Render(unittest.TestCase):
 
     def test_compose_then_render_blend_and_settings(self):
         blend = os.path.join(OUT, "two_walkers.blend")
-        rc, _, err = _cli("compose", os.path.join(SAMPLE, "scene.toml"), "--out", blend)
+        rc, _, err = _harness.reenact_cli("compose", os.path.join(SAMPLE, "scene.toml"), "--out", blend)
         self.assertEqual(rc, 0, err)
         self.assertIn("hero (4 strips), monster (4 strips)", err)
         bpy.ops.wm.open_mainfile(filepath=blend)
@@ -89,7 +81,7 @@ class Render(unittest.TestCase):
         self.assertEqual((scene.frame_start, scene.frame_end), (1, 90))
         self.assertTrue(scene.render.filepath.endswith(os.path.join("out", "two_walkers", "frame_")))
         out = os.path.join(OUT, "from_blend")
-        rc, _, err = _cli("render", blend, "--out", out, "--frames", "1:1", "--samples", "1",
+        rc, _, err = _harness.reenact_cli("render", blend, "--out", out, "--frames", "1:1", "--samples", "1",
                           "--resolution", "64x48", "--no-video")
         self.assertEqual(rc, 0, err)
         self.assertTrue(os.path.exists(os.path.join(out, "frame_0001.png")))
@@ -97,11 +89,12 @@ class Render(unittest.TestCase):
     def test_bad_arguments_one_line(self):
         for args, words in ((["--frames", "5:1"], "--frames"), (["--resolution", "big"], "--resolution"),
                             (["--samples", "0"], "--samples")):
-            rc, _, err = _cli("render", os.path.join(SAMPLE, "scene.toml"), "--out", OUT, *args)
+            rc, _, err = _harness.reenact_cli("render", os.path.join(SAMPLE, "scene.toml"),
+                                              "--out", OUT, *args)
             self.assertEqual(rc, 1)
             self.assertEqual(len(err.strip().splitlines()), 1, err)
             self.assertIn(words, err)
-        rc, _, err = _cli("render", os.path.join(OUT, "nope.blend"), "--out", OUT)
+        rc, _, err = _harness.reenact_cli("render", os.path.join(OUT, "nope.blend"), "--out", OUT)
         self.assertEqual(rc, 1)
         self.assertIn("nope.blend: file not found", err)
 

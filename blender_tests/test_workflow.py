@@ -392,16 +392,6 @@ class TrackActor(unittest.TestCase):
             self.assertLess(joint_error_mm(robot, first[f]["pose"], second[f]["pose"]), 1e-3, f)
 
 
-def _reenact(*args):
-    import subprocess
-
-    env = dict(os.environ)
-    env.pop("REENACT_TEST_RESULT", None)
-    proc = subprocess.run([os.path.join(_harness.ROOT, "reenact"), *args], stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, env=env, timeout=600)
-    return proc.returncode, proc.stdout, proc.stderr
-
-
 @unittest.skipUnless(native_tracker(), "native tracker (reenact._native.track) not built yet")
 class CommandLine(unittest.TestCase):
     """`./reenact track` on a saved shot and on a shot described by files."""
@@ -418,7 +408,7 @@ class CommandLine(unittest.TestCase):
             if os.path.exists(p):
                 os.remove(p)
         bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
-        rc, out, err = _reenact("track", path, "--library", lib)
+        rc, out, err = _harness.reenact_cli("track", path, "--library", lib)
         self.assertEqual(rc, 0, err)
         self.assertIn("tracked 24 frames", err + out)
         with bpy.data.libraries.load(path, link=False) as (src, dst):
@@ -442,7 +432,8 @@ class CommandLine(unittest.TestCase):
         data.pop("clip")
         data["camera"] = dict(data["camera"], cam_from_world_per_frame={})
         shotfmt.save(align, data)
-        rc, out, err = _reenact("track", "--clip", Shot.path, "--alignment", align, "--json", out_json)
+        rc, out, err = _harness.reenact_cli("track", "--clip", Shot.path, "--alignment", align,
+                                            "--json", out_json)
         self.assertEqual(rc, 0, err)
         with open(out_json) as f:
             result = json.load(f)
@@ -453,21 +444,22 @@ class CommandLine(unittest.TestCase):
         self.assertIn("left_knee", result["frames"][5]["joints_2d"])
 
         # bad inputs: one line naming the file, non-zero exit, no traceback
-        rc, out, err = _reenact("track", "--clip", "/nonexistent/film.mp4", "--alignment", align)
+        rc, out, err = _harness.reenact_cli("track", "--clip", "/nonexistent/film.mp4", "--alignment", align)
         self.assertNotEqual(rc, 0)
         self.assertIn("/nonexistent/film.mp4", err)
         self.assertNotIn("Traceback", err)
         corrupt = os.path.join(_shotclip.OUT, "corrupt.mp4")
         with open(corrupt, "wb") as f:
             f.write(np.random.default_rng(0).bytes(4096))
-        rc, out, err = _reenact("track", "--clip", corrupt, "--alignment", "/nonexistent/align.json")
+        rc, out, err = _harness.reenact_cli("track", "--clip", corrupt,
+                                            "--alignment", "/nonexistent/align.json")
         self.assertNotEqual(rc, 0)
         self.assertIn("corrupt.mp4", err.strip().splitlines()[-1])
         self.assertNotIn("Traceback", err)
         bad = os.path.join(_shotclip.OUT, "bad_align.json")
         with open(bad, "w") as f:
             f.write('{"camera": {"focal_px": 500,}}')
-        rc, out, err = _reenact("track", "--clip", Shot.path, "--alignment", bad)
+        rc, out, err = _harness.reenact_cli("track", "--clip", Shot.path, "--alignment", bad)
         self.assertNotEqual(rc, 0)
         self.assertIn("bad_align.json:1:", err)
 
