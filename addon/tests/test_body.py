@@ -6,24 +6,11 @@ import pytest
 
 from reenact import native
 
+from _camera import cam_from_world_looking_at as look_at
+
 if not native.available():
     pytest.skip("native module not built (./reenact build)", allow_module_level=True)
 _native = native.require()
-
-
-def look_at(eye, target):
-    """cam_from_world for an OpenCV camera (x right, y down, z forward) at eye looking at target."""
-    eye, target = np.asarray(eye, float), np.asarray(target, float)
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    R = np.stack([x, y, z])
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = -R @ eye
-    return T
 
 
 @pytest.fixture

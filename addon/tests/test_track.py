@@ -10,6 +10,8 @@ import pytest
 
 from reenact import native
 
+from _camera import cam_from_world_looking_at
+
 cv2 = pytest.importorskip("cv2")
 N = native.require() if native.available() else None
 pytestmark = pytest.mark.skipif(N is None, reason="native module not built")
@@ -18,16 +20,7 @@ W, H = 160, 120
 
 
 def look_at(eye, target, f=170.0, w=W, h=H):
-    eye, target = np.asarray(eye, float), np.asarray(target, float)
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0, 0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, :3] = np.stack([x, y, z])
-    T[:3, 3] = -T[:3, :3] @ eye
-    return N.Camera(f, 0.5 * w - 0.5, 0.5 * h - 0.5, w, h, T)
+    return N.Camera(f, 0.5 * w - 0.5, 0.5 * h - 0.5, w, h, cam_from_world_looking_at(eye, target))
 
 
 def texture(label, surf):
