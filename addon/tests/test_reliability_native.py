@@ -321,9 +321,10 @@ def test_degenerate_keyframes_end_in_a_result(model, clips):
     r = n.track(model, clip, cam, {4: pose_at(model, 4)}, settings={"pyramid_levels": 3}, first_frame=0, last_frame=7)
     assert r["status"] == "ok" and r["solved"].all()
     assert np.abs(r["poses"][:, 0] - 0.02 * np.arange(8)).max() < 0.05
-    # Keyframes that contradict each other (3 m apart in two frames): never NaN, never a crash.
+    # Keyframes that contradict each other (0.8 m apart in two frames, both in view): never NaN,
+    # never a crash.
     far = pose_at(model, 0)
-    far.root_translation = [3.0, 0.0, 0.0]
+    far.root_translation = [0.8, 0.0, 0.0]
     r = n.track(model, clip, cam, {0: pose_at(model, 0), 2: far}, settings={"pyramid_levels": 3})
     assert np.isfinite(r["poses"][r["solved"]]).all()
     # A range past the clip's end names the clip and the frame.
@@ -354,14 +355,27 @@ def test_alignment_faults(model):
         n.align_2d(model, cam, pose_at(model, 0), {"tail": [1.0, 2.0]})
 
 
-@pytest.mark.xfail(reason="request to the tracker area (API.md): a body wholly outside the camera "
-                          "view reports rms 0 / status ok instead of an error naming the frame",
-                   strict=False)
 def test_body_outside_the_view_is_reported(model, clips):
     cam = camera()
     behind = pose_at(model, 0)
     behind.root_translation = [0.0, -10.0, 0.0]
-    with pytest.raises(ValueError, match="camera"):
+    with pytest.raises(ValueError, match="camera view"):
         n.align_2d(model, cam, behind, {"head": [80, 30], "pelvis": [80, 60], "left_ankle": [70, 100]})
-    r = n.track(model, n.Clip(clips["good"], levels=3), cam, {0: behind}, last_frame=3)
-    assert r["status"] != "ok" and "frame" in r["error"]
+    # A keyframe with the body out of view is rejected at the boundary, naming the frame.
+    with pytest.raises(ValueError, match="keyframe frame 0 .*outside the camera view"):
+        n.track(model, n.Clip(clips["good"], levels=3), cam, {0: behind}, last_frame=3)
+    # A body that leaves the view while tracking stops the run there, naming the frame, and keeps
+    # the frames before it: the camera of frame 2 on looks away from the body.
+    cams = [cam, cam] + [n.Camera(cam.f, cam.cx, cam.cy, cam.width, cam.height,
+                                  _turned_away(cam.cam_from_world)) for _ in range(6)]  # one per clip frame (8)
+    r = n.track(model, n.Clip(clips["good"], levels=3), cams, {0: pose_at(model, 0)}, last_frame=3)
+    assert r["status"] != "ok" and "frame 2" in r["error"] and "camera view" in r["error"], r["error"]
+    assert r["solved"][:2].all()
+
+
+def _turned_away(cam_from_world):
+    """The same camera turned half round about its vertical axis."""
+    import numpy as np
+
+    flip = np.diag([-1.0, 1.0, -1.0, 1.0])
+    return flip @ np.asarray(cam_from_world)

@@ -122,6 +122,10 @@ AlignResult align_to_2d(const Model& model, const Camera& camera, const Pose& st
     throw std::invalid_argument("align: start pose has " + std::to_string(start.rotations.size()) +
                                 " rotations, model has " + std::to_string(model.size()) + " segments");
   if (joints.empty()) throw std::invalid_argument("align: no 2D joints given");
+  // Off the image is fine for the solver (the markers pull the body in); behind the camera is not.
+  if (landmarks_in_view(model, start, camera, /*in_front_only=*/true) == 0)
+    throw std::invalid_argument("align: the start pose is outside the camera view (behind the camera); "
+                                "place the armature in front of the camera first");
   for (std::size_t i = 0; i < joints.size(); ++i) {
     const JointObservation& o = joints[i];
     if (o.segment < 0 || o.segment >= int(model.size()))

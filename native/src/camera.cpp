@@ -99,4 +99,22 @@ void project_points(const Camera& camera, const Eigen::Ref<const Points3>& p_wor
   }
 }
 
+int landmarks_in_view(const Model& model, const Pose& pose, const Camera& camera, bool in_front_only) {
+  Data data(model);
+  forward_kinematics(model, data, pose);
+  const Points3 L = landmark_positions(model, data);
+  int n = 0;
+  for (Eigen::Index i = 0; i < L.rows(); ++i) {
+    const Vec3 pc = camera.cam_from_world * Vec3(L.row(i).transpose());
+    if (!(pc.z() > 1e-3)) continue;
+    if (in_front_only) {
+      ++n;
+      continue;
+    }
+    const double X = camera.f * pc.x() / pc.z() + camera.cx, Y = camera.f * pc.y() / pc.z() + camera.cy;
+    if (X >= 0 && X <= camera.width - 1 && Y >= 0 && Y <= camera.height - 1) ++n;
+  }
+  return n;
+}
+
 }  // namespace reenact

@@ -342,6 +342,10 @@ void validate(const TrackInput& in, const TrackSettings& s) {
     for (const Quat& q : kv.second.rotations) finite = finite && q.coeffs().allFinite() && q.norm() > 0.5;
     if (!finite) throw std::invalid_argument("track: keyframe at frame " + std::to_string(kv.first) + " is not finite");
   }
+  for (const auto& kv : in.keyframes)
+    if (landmarks_in_view(*in.model, kv.second, in.camera(kv.first)) == 0)
+      throw std::invalid_argument("track: at keyframe frame " + std::to_string(kv.first) +
+                                  " the body is outside the camera view (no joint projects into the image)");
   for (const SceneConstraint& c : in.scene_constraints) validate(c, *in.model);
   for (const JointTrack2D& t : in.joint_tracks)
     if (t.segment < 0 || t.segment >= int(in.model->size()))
@@ -522,6 +526,8 @@ Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracke
     std::string why;
     bool finite = est.pose.root_translation.allFinite() && est.qdot.allFinite() && std::isfinite(est.residual);
     if (!finite) why = "the pose became NaN";
+    // Checked before the residual: an empty image explains the residual.
+    if (why.empty() && landmarks_in_view(model, est.pose, in.camera(g)) == 0) why = "the body left the camera view";
     if (why.empty() && !seen.empty()) {
       std::vector<double> tmp = seen;
       std::nth_element(tmp.begin(), tmp.begin() + tmp.size() / 2, tmp.end());

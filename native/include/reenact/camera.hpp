@@ -43,6 +43,11 @@ Eigen::Matrix<double, 2, Eigen::Dynamic> pixel_jacobian(const Camera& camera, co
                                                         const Eigen::Ref<const MatX>& J_p_q);
 
 // Project many points: pixels (N x 2) and camera depth z (N). Points with z <= 0 get NaN pixels.
+// How many of the model's landmarks (joints, head top, hand tips, toes) at `pose` lie in front of
+// the camera and (unless `in_front_only`) inside its image: 0 means the body is outside the camera
+// view, which the tracker and the 2D alignment report instead of "tracking" an empty image.
+int landmarks_in_view(const Model& model, const Pose& pose, const Camera& camera, bool in_front_only = false);
+
 void project_points(const Camera& camera, const Eigen::Ref<const Points3>& p_world,
                     Eigen::Ref<Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>> pixels,
                     Eigen::Ref<VecX> depth);
