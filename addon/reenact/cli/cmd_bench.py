@@ -2,11 +2,10 @@
 
 Each kind lives in its own module with `add_arguments(parser)` and `run(args)`:
   synthetic, speed  -> bench_synthetic.py (synthetic films of real mocap, issue 5)
-  model             -> bench_model.py (robot model, issue 3; added by its owner)
+  model             -> bench_model.py (robot model, issue 3)
+  modify            -> bench_modify.py (motion modification, issue 8)
 """
 import importlib
-
-from .common import ReenactError
 
 KINDS = {
     "synthetic": ("bench_synthetic", "add_synthetic_arguments", "run_synthetic",
@@ -25,20 +24,11 @@ def add_parser(sub):
     kinds = p.add_subparsers(dest="bench_kind", metavar="KIND")
     kinds.required = True
     for kind, (mod, add, _run, help_text) in KINDS.items():
-        try:
-            module = importlib.import_module(f".{mod}", __package__)
-        except ImportError:
-            module = None
         kp = kinds.add_parser(kind, help=help_text, description=help_text)
-        if module is not None and hasattr(module, add):
-            getattr(module, add)(kp)
+        getattr(importlib.import_module(f".{mod}", __package__), add)(kp)
     return p
 
 
 def run(args):
     mod, _add, fn, _help = KINDS[args.bench_kind]
-    try:
-        module = importlib.import_module(f".{mod}", __package__)
-    except ImportError:
-        raise ReenactError(f"'bench {args.bench_kind}' is not built yet") from None
-    return getattr(module, fn)(args)
+    return getattr(importlib.import_module(f".{mod}", __package__), fn)(args)
