@@ -282,6 +282,15 @@ class REENACT_OT_mark_keyframe(bpy.types.Operator):
         return {'FINISHED'}
 
 
+def _chosen_keyframe(obj, index):
+    """The armature's keyframes and the index an operator acts on (-1: the selected one)."""
+    kfs = obj.reenact.keyframes
+    i = obj.reenact.keyframe_index if index < 0 else index
+    if not 0 <= i < len(kfs):
+        raise UserError("no such keyframe")
+    return kfs, i
+
+
 class REENACT_OT_jump_to_keyframe(bpy.types.Operator):
     """Go to this keyframe's frame and show its aligned pose"""
     bl_idname = "reenact.jump_to_keyframe"
@@ -295,10 +304,7 @@ class REENACT_OT_jump_to_keyframe(bpy.types.Operator):
 
     def _run(self, context):
         obj = _need_actor(context)
-        kfs = obj.reenact.keyframes
-        i = obj.reenact.keyframe_index if self.index < 0 else self.index
-        if not 0 <= i < len(kfs):
-            raise UserError("no such keyframe")
+        kfs, i = _chosen_keyframe(obj, self.index)
         obj.reenact.keyframe_index = i
         context.scene.frame_set(kfs[i].frame)
         ops_model.apply_pose(obj, json.loads(kfs[i].pose_json))
@@ -318,10 +324,7 @@ class REENACT_OT_remove_keyframe(bpy.types.Operator):
 
     def _run(self, context):
         obj = _need_actor(context)
-        kfs = obj.reenact.keyframes
-        i = obj.reenact.keyframe_index if self.index < 0 else self.index
-        if not 0 <= i < len(kfs):
-            raise UserError("no such keyframe")
+        kfs, i = _chosen_keyframe(obj, self.index)
         frame = kfs[i].frame
         kfs.remove(i)
         obj.reenact.keyframe_index = min(i, len(kfs) - 1)
