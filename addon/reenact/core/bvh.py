@@ -234,6 +234,13 @@ def _leg_length(bvh):
 
 
 # --- reading ---------------------------------------------------------------------------------
+def _shown(tok):
+    """A token for an error message: quoted, shortened, and never raw binary in the terminal."""
+    if not tok.isprintable() or "\ufffd" in tok:
+        return "binary data (not a BVH text file)"
+    return repr(tok if len(tok) <= 40 else tok[:37] + "...")
+
+
 class _Tokens:
     def __init__(self, text, path):
         self.path = path
@@ -263,7 +270,7 @@ class _Tokens:
     def expect(self, word):
         tok, line = self.next(repr(word))
         if tok.lower() != word.lower():
-            raise self.error(f"expected {word!r}, found {tok!r}", line)
+            raise self.error(f"expected {word!r}, found {_shown(tok)}", line)
         return line
 
     def number(self, what):
@@ -271,9 +278,9 @@ class _Tokens:
         try:
             value = float(tok)
         except ValueError:
-            raise self.error(f"expected a number for {what}, found {tok!r}", line) from None
+            raise self.error(f"expected a number for {what}, found {_shown(tok)}", line) from None
         if not math.isfinite(value):  # nan/inf would reach int() and the FK
-            raise self.error(f"expected a finite number for {what}, found {tok!r}", line)
+            raise self.error(f"expected a finite number for {what}, found {_shown(tok)}", line)
         return value, line
 
 
@@ -299,7 +306,7 @@ def loads(text, path="<string>"):
     if tok.lower() == "frame" and (tk.peek() or "").lower() == "time:":
         tk.next("'Time:'")
     elif tok.lower() != "frametime:":
-        raise tk.error(f"expected 'Frame Time:', found {tok!r}", line)
+        raise tk.error(f"expected 'Frame Time:', found {_shown(tok)}", line)
     ft, ft_line = tk.number("the frame time")
     if not ft > 0:
         raise tk.error(f"frame time must be positive, found {ft}", ft_line)
@@ -393,7 +400,7 @@ def _parse_joint(tk, joints, parent, start):
             tk.next("}")
             return start
         else:
-            raise tk.error(f"unexpected {tok!r} inside joint {name}")
+            raise tk.error(f"unexpected {_shown(tok)} inside joint {name}")
 
 
 def load(path):
