@@ -455,14 +455,14 @@ def _direction_empty(scene, name, location, direction):
 
 def default_segment(obj, kind):
     segs = ops_model.segment_names(obj)
-    if kind in ('FLOOR_CONTACT', 'PLANE'):
+    if kind in ('FLOOR_CONTACT', 'PLANE', 'FOOT_PLANT'):
         return next((s for s in segs if s.startswith("foot")), segs[-1] if segs else "")
     return segs[0] if segs else ""
 
 
 class REENACT_OT_add_scene_constraint(bpy.types.Operator):
-    """Add a scene constraint for the tracker (seed §3.2): floor contact, straight walk,
-    constant speed or a custom plane, over a frame range"""
+    """Add a scene constraint for the tracker (seed §3.2): floor contact, foot plant, straight
+    walk, constant speed or a custom plane, over a frame range"""
     bl_idname = "reenact.add_scene_constraint"
     bl_label = "Add Scene Constraint"
     bl_options = {'REGISTER', 'UNDO'}
@@ -553,6 +553,8 @@ def constraints_for_shot(obj, clip):
                 raise UserError(f"scene constraint '{c.name}' has no plane object")
             d["plane"] = ops_model.plane_in_armature_space(obj, c.target)
             d["point"] = ops_model.contact_point(obj, c.segment)
+        elif c.kind == 'FOOT_PLANT':
+            d["point"] = ops_model.contact_point(obj, c.segment)
         elif c.kind == 'STRAIGHT_WALK':
             d["direction"] = ops_model.direction_in_armature_space(obj, c.target) if c.target else [0, -1, 0]
         out.append(d)
@@ -586,7 +588,8 @@ def shot_from_scene(context, obj, frame_range=None):
             "keyframes": keyframes, "markers": markers,
             "constraints": constraints_for_shot(obj, clip),
             "settings": {"mode": a.mode, "pyramid_levels": a.pyramid_levels,
-                         "points_per_pixel": a.points_per_pixel, "iterations": a.iterations}}
+                         "points_per_pixel": a.points_per_pixel, "iterations": a.iterations,
+                         "interval_start": a.interval_start}}
     return shotfmt.validate(shot, f"armature '{obj.name}'")
 
 

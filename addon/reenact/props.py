@@ -10,11 +10,12 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
 
 CONSTRAINT_KINDS = [
     ('FLOOR_CONTACT', "Floor Contact", "A foot stays on the floor plane over the frame range"),
+    ('FOOT_PLANT', "Foot Plant", "A planted foot stays put over the frame range (no sliding)"),
     ('STRAIGHT_WALK', "Straight Walk", "The pelvis moves along one direction (no sideways drift)"),
     ('CONSTANT_SPEED', "Constant Speed", "The pelvis keeps its velocity (zero acceleration)"),
     ('PLANE', "Custom Plane", "A segment stays on a plane object (a table, a wall, a slope)"),
 ]
-KIND_TO_SHOT = {'FLOOR_CONTACT': "floor_contact", 'STRAIGHT_WALK': "straight_walk",
+KIND_TO_SHOT = {'FLOOR_CONTACT': "floor_contact", 'FOOT_PLANT': "foot_plant", 'STRAIGHT_WALK': "straight_walk",
                 'CONSTANT_SPEED': "constant_speed", 'PLANE': "plane"}
 
 
@@ -65,6 +66,11 @@ class REENACT_PG_actor(bpy.types.PropertyGroup):
     pyramid_levels: IntProperty(name="Pyramid Levels", default=3, min=1, max=6)
     points_per_pixel: FloatProperty(name="Point Density", default=0.05, min=0.001, max=1.0)
     iterations: IntProperty(name="Iterations", default=4, min=1, max=50)
+    interval_start: EnumProperty(name="Start Intervals", items=[
+        ('TRACK', "Track", "Each keyframe interval starts from frame-to-frame tracking from both of its keyframes"),
+        ('INTERPOLATE', "Interpolate", "Each keyframe interval starts from the keyframes' interpolation: for low "
+         "frame rates or small actors, where limbs move farther than their width from frame to frame")],
+        default='TRACK')
     on_cancel: EnumProperty(name="On Cancel", items=[
         ('DISCARD', "Keep Nothing", "Esc leaves the armature's animation as it was"),
         ('KEEP', "Keep Frames Done", "Esc keeps the frames tracked so far")], default='DISCARD')

@@ -64,7 +64,7 @@ class REENACT_UL_constraints(bpy.types.UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
         row = layout.row(align=True)
         row.prop(item, "enabled", text="")
-        icon = {'FLOOR_CONTACT': 'SNAP_FACE', 'STRAIGHT_WALK': 'FORWARD', 'CONSTANT_SPEED': 'DRIVER_DISTANCE',
+        icon = {'FLOOR_CONTACT': 'SNAP_FACE', 'FOOT_PLANT': 'PINNED', 'STRAIGHT_WALK': 'FORWARD', 'CONSTANT_SPEED': 'DRIVER_DISTANCE',
                 'PLANE': 'MESH_PLANE'}[item.kind]
         row.label(text=item.name, icon=icon)
 
@@ -174,7 +174,7 @@ class _ConstraintPanel(_WorkflowPanel):
             row = col.row(align=True)
             row.prop(c, "frame_start")
             row.prop(c, "frame_end")
-            if c.kind != 'CONSTANT_SPEED':
+            if c.kind not in ('CONSTANT_SPEED', 'FOOT_PLANT'):
                 col.prop(c, "target")
             col.prop(c, "weight")
 
@@ -198,6 +198,7 @@ class _TrackPanel(_WorkflowPanel):
         col.prop(a, "pyramid_levels")
         col.prop(a, "iterations")
         col.prop(a, "points_per_pixel")
+        col.prop(a, "interval_start")
         col.prop(a, "on_cancel")
         if state.running:
             layout.prop(state, "progress", text="Tracking", slider=True)

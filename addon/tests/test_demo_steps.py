@@ -31,7 +31,7 @@ def test_vtest_markers_align_onto_the_floor_facing_the_walk():
     from reenact.core import trackjob as TJ
     S = D.SCENE_DIR
     shot = D.walk_shot(os.path.join(S, "vtest_walk.align.json"), os.path.join(S, "vtest_walk.constraints.json"))
-    assert [k["frame"] for k in shot["keyframes"]] == [1, 8, 15, 22]
+    assert [k["frame"] for k in shot["keyframes"]] == [1, 4, 8, 11, 15, 18, 22]
     model = TJ.native_model(shot["model"])
     cam = TJ.native_camera(shot["camera"], shot["camera"]["cam_from_world"])
     with open(os.path.join(S, "vtest_walk.align.json")) as f:
@@ -51,6 +51,24 @@ def test_vtest_markers_align_onto_the_floor_facing_the_walk():
     assert all(b < a for a, b in zip(xs, xs[1:]))
     walk = next(c for c in shot["constraints"] if c["type"] == "straight_walk")
     assert walk["direction"][0] < -0.95
+
+
+@pytest.mark.skipif(not os.path.exists(VTEST), reason="vtest.avi absent (Debian opencv-doc)")
+def test_vtest_walk_is_tracked_every_frame_and_holds_to_held_out_markers():
+    """The demo's walk on real footage: every frame tracked (none diverged, none rejected by the
+    plausibility gate) and, against 2D markers placed by eye at frames the tracker never saw,
+    close to the footage: a lost track lands 15-40 px off (the man is ~80 px tall)."""
+    D = _steps()
+    S = D.SCENE_DIR
+    shot = D.walk_shot(os.path.join(S, "vtest_walk.align.json"), os.path.join(S, "vtest_walk.constraints.json"))
+    frames, status, error = D.native_track(shot, *shot["frame_range"])
+    assert status == "ok", error
+    assert all(fr["solved"] for fr in frames), [fr["frame"] for fr in frames if not fr["solved"]]
+    check = D.check_markers(shot, frames, os.path.join(S, "vtest_walk.check.json"))
+    assert len(check["frames"]) >= 3
+    print("held-out markers:", check["mean"])
+    assert check["mean"]["tracked"] < 8.0, check
+    assert check["mean"]["tracked"] < 1.5 * check["mean"]["interpolated"] + 1.0, check
 
 
 def test_resample_keeps_the_ends_and_counts_frames():

@@ -224,3 +224,28 @@ def test_interpolate_keyframes_hits_keys_and_holds_outside(scene):
     np.testing.assert_allclose(out[8], out[6])
     mid = N.Pose.from_array(out[4]).root_translation
     np.testing.assert_allclose(mid, 0.5 * (truth[2].root_translation + truth[6].root_translation), atol=1e-12)
+
+
+def test_foot_plant_holds_the_foot_where_the_image_would_move_it(scene):
+    """A `foot_plant` scene constraint (shot format) becomes three zero-velocity rows: the foot
+    stays put even where the footage moves the whole body (here it drifts 1 cm a frame)."""
+    from reenact.core import shot as shotfmt, trackjob
+
+    model, cam, pattern, truth = scene
+    spec = shotfmt.validate({"camera": {"focal_px": 170.0, "cam_from_world": np.eye(4).tolist()},
+                             "keyframes": [{"frame": 1, "root_translation": [0, 0, 1], "rotations": {}}],
+                             "constraints": [{"type": "foot_plant", "segment": "foot.L", "frames": [1, 10]}]})
+    rows = trackjob.native_constraints(spec, spec["keyframes"])
+    assert [(r["quantity"], r["normal"]) for r in rows] == [
+        ("velocity", (1.0, 0.0, 0.0)), ("velocity", (0.0, 1.0, 0.0)), ("velocity", (0.0, 0.0, 1.0))]
+    ankle = list(model.landmark_names).index("left_ankle")
+
+    def ankle_path(constraints):
+        r = N.track(model, N.Clip(pattern), cam, {0: truth[0]}, settings=SETTINGS, last_frame=9,
+                    scene_constraints=constraints)
+        assert r["status"] == "ok", r["error"]
+        return np.array([N.joint_positions(model, N.Pose.from_array(p))[1][ankle] for p in r["poses"]])
+
+    free, planted = ankle_path([]), ankle_path(rows)
+    assert np.linalg.norm(free[-1] - free[0]) > 0.06          # the image moves it ~9 cm
+    assert np.abs(planted - planted[0]).max() < 2e-3, planted - planted[0]

@@ -160,6 +160,14 @@ TrackSettings settings_arg(const py::handle& obj) {
     else if (k == "velocity_decay") s.velocity_decay = num();
     else if (k == "full_iterations") s.full_iterations = int(num());
     else if (k == "full_level") s.full_level = int(num());
+    else if (k == "full_coarse_levels") s.full_coarse_levels = int(num());
+    else if (k == "interval_start") {
+      std::string m = v.cast<std::string>();
+      for (auto& c : m) c = char(std::tolower(c));
+      if (m == "track") s.interval_start = IntervalStart::Track;
+      else if (m == "interpolate") s.interval_start = IntervalStart::Interpolate;
+      else throw py::value_error("settings['interval_start'] must be 'track' or 'interpolate', got '" + m + "'");
+    }
     else if (k == "init_level") s.init_level = int(num());
     else if (k == "init_iterations") s.init_iterations = int(num());
     else if (k == "smoothness") s.smoothness = num();
@@ -195,6 +203,8 @@ py::dict settings_dict(const TrackSettings& s) {
   d["velocity_decay"] = s.velocity_decay;
   d["full_iterations"] = s.full_iterations;
   d["full_level"] = s.full_level;
+  d["full_coarse_levels"] = s.full_coarse_levels;
+  d["interval_start"] = s.interval_start == IntervalStart::Track ? "track" : "interpolate";
   d["init_level"] = s.init_level;
   d["init_iterations"] = s.init_iterations;
   d["smoothness"] = s.smoothness;
@@ -425,6 +435,7 @@ void wrap_track(py::module_& m) {
           out["frames_done"] = r.frames_done;
           out["status"] = status_name(r.status);
           out["error"] = r.error;
+          out["warnings"] = r.warnings;
           return out;
         },
         py::arg("model"), py::arg("clip"), py::arg("cameras"), py::arg("keyframes"),
@@ -433,7 +444,7 @@ void wrap_track(py::module_& m) {
         py::arg("progress") = py::none(),
         "Track the model through the clip. See /work/notes/API.md (tracker) for the arguments and the "
         "returned dict {first_frame, poses (F, 3+4n), solved, residual, confidence, points, frames_done, "
-        "status, error}.");
+        "status, error, warnings}.");
 
   m.def("align_2d",
         [](const Model& model, const Camera& camera, const py::object& start, const py::dict& joints,

@@ -236,26 +236,39 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
     FrameTracker& t;
     ~Restore() { t.set_pass(0, 0); }
   } restore{tracker};
-  Stretch fwd = track_sequence(in, s, tracker, a, b, Ka, before_a, poll);
-  if (fwd.cancelled || fwd.failed_frame >= 0) return fwd;
-  double last_r = fwd.residual.back();
-  // Backward tracking polls too (cancel stays responsive); it reports the frame reached so far.
-  ProgressFn poll_back = [&](int, double) { return poll ? poll(b, last_r) : true; };
-  Stretch bwd = track_sequence(in, s, tracker, b, a, Kb, nullptr, poll_back);
-  if (bwd.cancelled) {
-    fwd.cancelled = true;
-    return fwd;
-  }
   const int M = b - a + 1;
+  Stretch fwd, bwd;
+  std::string warning;
+  if (s.interval_start == IntervalStart::Track) {
+    fwd = track_sequence(in, s, tracker, a, b, Ka, before_a, poll);
+    if (fwd.cancelled || fwd.read_error) return fwd;
+    const double last_r = fwd.residual.back();
+    // Backward tracking polls too (cancel stays responsive); it reports the frame reached so far.
+    ProgressFn poll_back = [&](int, double) { return poll ? poll(b, last_r) : true; };
+    bwd = track_sequence(in, s, tracker, b, a, Kb, nullptr, poll_back);
+    if (bwd.cancelled) {
+      fwd.cancelled = true;
+      return fwd;
+    }
+    // A pass that diverged still gives its frames up to the failure; the keyframes'
+    // interpolation stands in for the rest, and the joint solve below has the last word.
+    for (const Stretch* p : {&fwd, &bwd})
+      if (p->failed_frame >= 0 && warning.empty())
+        warning = p->error + " (" + (p == &fwd ? "forward" : "backward") + " pass from frame " +
+                  std::to_string(p == &fwd ? a : b) + "; the interval solve started from the keyframes' interpolation there)";
+  } else {
+    fwd.first = a;
+    bwd.first = b;
+  }
   std::vector<Pose> Q(M);
   for (int i = 0; i < M; ++i) {
     const int t = a + i;
-    const Pose& F = fwd.poses[i];
-    const int j = t - bwd.first;  // backward stretch may stop early when it diverged
-    if (j >= 0 && j < int(bwd.poses.size()))
-      Q[i] = blend(model, F, bwd.poses[j], double(i) / (M - 1));
-    else
-      Q[i] = F;
+    const double u = double(i) / (M - 1);
+    const Pose K = blend(model, Ka, Kb, u);
+    const int j = t - bwd.first;
+    const Pose& F = i < int(fwd.poses.size()) ? fwd.poses[i] : K;
+    const Pose& Bk = (j >= 0 && j < int(bwd.poses.size())) ? bwd.poses[j] : K;
+    Q[i] = blend(model, F, Bk, u);
   }
   Q[0] = Ka;
   Q[M - 1] = Kb;
@@ -276,8 +289,9 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
   const int iters = std::max(0, s.full_iterations);
   MatX J3(3, nv);
   for (int it = 0; it <= iters; ++it) {
-    // First iteration one level coarser (wider basin), then the chosen finest level.
-    const int L = std::min(levels - 1, s.full_level + (it == 0 && iters > 1 ? 1 : 0));
+    // The first iterations coarser (wider basin), one level each, then the chosen finest level.
+    const int coarse = iters > 1 ? std::max(0, std::min(s.full_coarse_levels, iters - 1) - it) : 0;
+    const int L = std::min(levels - 1, s.full_level + coarse);
     if (L != level_prev) {
       for (PairTerm& p : pairs) p.k_tukey = -1, p.have_vis = false;
       for (AnchorTerm& p : anchors_a) p.k_tukey = -1, p.have_seen = false;
@@ -467,8 +481,30 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
     Q[0] = Ka;
     Q[M - 1] = Kb;
   }
+  if (!warning.empty()) {
+    // Started partly from the interpolation: accept the solve only if its image residuals stay
+    // in the range of the frames that tracked (footage that really breaks, e.g. a cut or noise,
+    // still ends the interval at the frame it broke, as without the fallback).
+    std::vector<double> ok;
+    for (const Stretch* p : {&fwd, &bwd})
+      for (std::size_t i = 0; i < p->residual.size(); ++i)
+        if (p->residual[i] > 0) ok.push_back(p->residual[i]);
+    double med = 0.01;
+    if (!ok.empty()) {
+      std::nth_element(ok.begin(), ok.begin() + ok.size() / 2, ok.end());
+      med = std::max(med, ok[ok.size() / 2]);
+    }
+    for (int i = 1; i + 1 < M; ++i)
+      if (resid[i] > 0.08 && resid[i] > s.divergence_factor * med) {
+        if (fwd.failed_frame < 0)  // forward alone reached b: keep it, say why
+          fwd.warning = bwd.error + " (backward pass from frame " + std::to_string(b) + "); frames " +
+                        std::to_string(a + 1) + ".." + std::to_string(b - 1) + " kept from forward tracking only";
+        return fwd;
+      }
+  }
   Stretch out;
   out.first = a;
+  out.warning = warning;
   out.poses = Q;
   out.residual = resid;
   out.confidence = conf;

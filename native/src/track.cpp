@@ -400,6 +400,7 @@ TrackResult track(const TrackInput& in, const TrackSettings& settings, const Pro
       res.confidence[f] = st.confidence[i];
       res.points[f] = st.points[i];
     }
+    if (!st.warning.empty()) res.warnings.push_back(st.warning);
     if (!st.error.empty() && res.error.empty()) {
       res.error = st.error;
       res.status = st.read_error ? TrackStatus::Failed : TrackStatus::Diverged;

@@ -144,3 +144,50 @@ TEST(keyframe, weighted_keyframes_pull_toward_the_keyframe) {
   EXPECT_GT(to_key, 1e-3);     // not an equality...
   EXPECT_LT(to_key, to_truth);  // ...but a pull toward the keyframe
 }
+
+// A starting pass that diverges must not cost the interval: the keyframes' interpolation stands
+// in for the frames it did not reach, the joint solve refines them, and the trouble is reported
+// as a warning, not as lost frames. The same with the interpolation as the only start.
+TEST(keyframe, diverged_start_falls_back_to_interpolation_and_is_refined) {
+  const Model m = standard_human(1.75);
+  const Camera cam = look_at(Vec3(0.7, -3.4, 1.15), Vec3(0, 0, 0.95), 330, 320, 240);
+  const int F = 11;
+  std::vector<Pose> truth;
+  for (int t = 0; t < F; ++t) truth.push_back(swing(m, t, 10));
+  Clip clip(render_clip(temp_dir("keyframe_fallback"), m, truth, {cam}, 0.01));
+  TrackInput in;
+  in.model = &m;
+  in.clip = &clip;
+  in.cameras = {cam};
+  in.keyframes[0] = truth[0];
+  in.keyframes[F - 1] = truth[F - 1];
+  auto mean_err = [&](const std::vector<Pose>& poses) {
+    double e = 0;
+    for (int t = 0; t < F; ++t) e += landmark_px_error(m, cam, poses[t], truth[t]) / F;
+    return e;
+  };
+  std::vector<Pose> interp;
+  for (int t = 0; t < F; ++t)
+    interp.push_back(integrate(m, truth[0], (double(t) / (F - 1)) * difference(m, truth[0], truth[F - 1])));
+  TrackSettings s;
+  s.points_per_pixel = 0.25;
+  s.max_root_step = 1e-4;  // every frame-to-frame step now counts as divergence
+  const TrackResult diverged = track(in, s);
+  s.max_root_step = 0.5;
+  s.interval_start = IntervalStart::Interpolate;
+  const TrackResult from_keys = track(in, s);
+  for (const TrackResult* r : {&diverged, &from_keys}) {
+    ASSERT_EQ(r->status, TrackStatus::Ok) << r->error;
+    ASSERT_EQ(int(r->poses.size()), F);
+    for (int t = 0; t < F; ++t) EXPECT_TRUE(r->solved[t]) << t;
+    EXPECT_LT(difference(m, r->poses[F - 1], truth[F - 1]).norm(), 1e-9);
+  }
+  ASSERT_EQ(diverged.warnings.size(), 1u);
+  EXPECT_NE(diverged.warnings[0].find("diverged at frame 1"), std::string::npos) << diverged.warnings[0];
+  EXPECT_TRUE(from_keys.warnings.empty());
+  const double e_interp = mean_err(interp), e_div = mean_err(diverged.poses), e_keys = mean_err(from_keys.poses);
+  std::printf("mean landmark error: interpolation %.2f px, diverged start %.2f px, interpolated start %.2f px\n",
+              e_interp, e_div, e_keys);
+  EXPECT_LT(e_div, 0.6 * e_interp);
+  EXPECT_LT(e_keys, 0.6 * e_interp);
+}

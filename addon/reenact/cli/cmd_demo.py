@@ -84,8 +84,17 @@ def run(args):
     watch.lap("track")
     with open(os.path.join(S, "vtest_walk.align.json")) as f:
         markers = json.load(f)["markers"]
+    # judged on the footage: held-out markers placed by eye at frames the tracker never saw
+    check_path = os.path.join(S, "vtest_walk.check.json")
+    check = D.check_markers(walk_shot, walk["frames"], check_path)
+    D.write_json(os.path.join(D.WORK, "vtest_walk_check.json"), check)
+    D._say(f"walk vs held-out markers ({len(check['frames'])} frames): tracked {check['mean']['tracked']:.2f} px, "
+           f"keyframes interpolated {check['mean']['interpolated']:.2f} px; per frame " +
+           ", ".join(f"{f}: {r['tracked']:.1f}/{r['interpolated']:.1f}" for f, r in sorted(check["frames"].items())))
+    held_out = D.read_json(check_path, "held-out markers")["markers"]
+    picks = sorted(set([1, 22] + list(check["frames"])))
     fig_walk = D.tracking_figure(walk_shot, walk, markers, os.path.join(D.WORK, "vtest_walk_tracking.png"),
-                                 picks=[1, 5, 8, 12, 15, 19, 22])
+                                 picks=picks, held_out=held_out, check=check)
     fig_hit = D.tracking_figure(hit_shot, hitr, [], os.path.join(D.WORK, "hit_tracking.png"),
                                 picks=[1, 8, 15, 21, 28, 35])
     watch.lap("figures")

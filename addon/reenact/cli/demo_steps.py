@@ -121,7 +121,7 @@ def hit_shot(info):
                        "size": [cam["width"], cam["height"]], "cam_from_world": per_frame[0],
                        "cam_from_world_per_frame": {str(i + 1): m for i, m in enumerate(per_frame)} if moving else {}},
             "model": {"joints": truth["rest_joints"]}, "keyframes": keyframes,
-            "settings": {"mode": "FULL"}}
+            "settings": {"mode": "FULL", "pyramid_levels": 4}}
     return shotfmt.validate(shot, info["truth"])
 
 
@@ -207,29 +207,6 @@ def tracker_ready():
     return hasattr(N, "track")
 
 
-def native_constraints(shot):
-    """Shot scene constraints (core/shot.py, frames 1-based) as the native tracker's rows
-    `normal . x = offset` on a point's position / velocity / acceleration (frames 0-based)."""
-    out = []
-    for i, c in enumerate(shot["constraints"]):
-        frames = (c["frames"][0] - 1, c["frames"][1] - 1)
-        base = {"name": f"{c['type']}{i}", "frames": frames, "weight": float(c.get("weight", 1.0))}
-        if c["type"] in ("floor_contact", "plane"):
-            n = np.asarray(c["plane"]["normal"], float)
-            out.append(dict(base, point=(c["segment"], tuple(c.get("point", (0, 0, 0)))), quantity="position",
-                            normal=tuple(n), offset=float(n @ np.asarray(c["plane"]["point"], float))))
-        elif c["type"] == "straight_walk":
-            d = np.asarray(c["direction"], float)
-            across = np.array([-d[1], d[0], 0.0])
-            across /= max(1e-9, np.linalg.norm(across))
-            out.append(dict(base, point=c["segment"], quantity="velocity", normal=tuple(across), offset=0.0))
-        elif c["type"] == "constant_speed":
-            d = np.asarray(c.get("direction", (0, -1, 0)), float)
-            out.append(dict(base, point=c["segment"], quantity="acceleration", normal=tuple(d / np.linalg.norm(d)),
-                            offset=0.0))
-    return out
-
-
 def native_track(shot, a, b, progress=None):
     """The shot through the native tracker (`_native.track`, issue 4) between its keyframes with
     its scene constraints; per-frame poses in the shot's 1-based frames."""
@@ -254,12 +231,15 @@ def native_track(shot, a, b, progress=None):
     else:
         cams = TJ.native_camera(camera, camera["cam_from_world"])
     keys = {k["frame"] - 1: TJ.to_native_pose(model, k) for k in shot["keyframes"]}
-    settings = {"mode": shot["settings"]["mode"].lower()}
-    res = N.track(model, clip, cams, keys, scene_constraints=native_constraints(shot), settings=settings,
+    settings = TJ.native_settings(shot["settings"])
+    res = N.track(model, clip, cams, keys, scene_constraints=TJ.native_constraints(shot, shot["keyframes"]),
+                  settings=settings,
                   first_frame=a - 1, last_frame=b - 1,
                   progress=(lambda f, r: progress(f + 1, r)) if progress else None)
     if res["status"] not in ("ok",):
         _say(f"tracker status {res['status']}: {res.get('error', '')}")
+    for w in res.get("warnings", []):
+        _say(f"tracker: {w}")
     segs = list(model.segment_names)
     frames = []
     for i, row in enumerate(np.asarray(res["poses"], float)):
@@ -373,6 +353,39 @@ def track(name, shot, force_interpolate=False):
     write_json(path, out)
     out["cached"] = False
     return out
+
+
+def check_markers(shot, frames, check_path):
+    """The tracked walk measured on real footage: 2D joint markers placed by eye at frames the
+    tracker never saw (`vtest_walk.check.json`), against the model's projected joints. Returns
+    {frame: {"tracked": px, "interpolated": px, "joints": n}} (mean distance over the joints)
+    and the means, so tracking is judged against simply interpolating the keyframes."""
+    from ..core import trackjob as TJ
+
+    check = read_json(check_path, "held-out markers")
+    model = TJ.native_model(shot["model"])
+    got = {fr["frame"]: fr for fr in frames}
+    a, b = shot["frame_range"]
+    interp = {fr["frame"]: fr for fr in interpolate(shot, a, b)}
+    keys = {k["frame"] for k in shot["keyframes"]}
+    per = {}
+    for m in check.get("markers", []):
+        f = int(m["frame"])
+        if f in keys or f not in got:
+            continue  # a keyframe is exact by construction; outside the shot nothing to compare
+        cam = TJ.native_camera(shot["camera"], TJ.shot_cam(shot, f))
+        row = {}
+        for label, fr in (("tracked", got[f]), ("interpolated", interp[f])):
+            uv = TJ.project_joints(model, cam, TJ.to_native_pose(model, fr))
+            d = [math.hypot(uv[j][0] - xy[0], uv[j][1] - xy[1]) for j, xy in m["joints"].items() if j in uv]
+            row[label] = float(np.mean(d)) if d else float("nan")
+            row["joints"] = len(d)
+        per[f] = row
+    if not per:
+        raise ReenactError(f"{check_path}: no held-out marker frame inside the shot (frames {a}-{b}, "
+                           f"keyframes {sorted(keys)})")
+    mean = {k: float(np.mean([r[k] for r in per.values()])) for k in ("tracked", "interpolated")}
+    return {"frames": per, "mean": mean, "path": check_path}
 
 
 def interpolate(shot, a, b):
@@ -493,10 +506,11 @@ EDGES = [("head_top", "head"), ("head", "neck"), ("neck", "left_shoulder"), ("ne
          ("right_ankle", "right_toe")]
 
 
-def tracking_figure(shot, result, markers, out_png, picks=None):
+def tracking_figure(shot, result, markers, out_png, picks=None, held_out=None, check=None):
     """A PNG: the tracked model (solids outline + skeleton; left side green, right side orange)
     drawn over the clip's frames at a few frames, zoomed on the actor, with the 2D markers where
-    there are some, above the per-frame residual curve (keyframes marked)."""
+    there are some (the held-out markers in yellow, with the model's error against them from
+    `check`), above the per-frame residual curve (keyframes marked)."""
     import cv2
     from ..core import trackjob as TJ
 
@@ -544,11 +558,11 @@ def tracking_figure(shot, result, markers, out_png, picks=None):
                 side = (0, 255, 0) if "left" in j1 else (0, 128, 255) if "right" in j1 else (255, 255, 0)
                 cv2.line(img, tuple(int(round(v)) for v in uv[j0]), tuple(int(round(v)) for v in uv[j1]),
                          side, 1, cv2.LINE_AA)
-        for m in markers:
-            if m["frame"] == f:
-                for xy in m["joints"].values():
-                    cv2.drawMarker(img, (int(round(xy[0])), int(round(xy[1]))), (255, 0, 255),
-                                   cv2.MARKER_CROSS, 5, 1)
+        for group, colour in ((markers, (255, 0, 255)), (held_out or [], (0, 230, 255))):
+            for m in group:
+                if m["frame"] == f:
+                    for xy in m["joints"].values():
+                        cv2.drawMarker(img, (int(round(xy[0])), int(round(xy[1]))), colour, cv2.MARKER_CROSS, 5, 1)
         xs = np.array([v[0] for v in uv.values()]); ys = np.array([v[1] for v in uv.values()])
         cx, cy = int(np.mean(xs)), int(np.mean(ys))
         half = int(max(np.ptp(ys), 40) * 0.75)
@@ -560,6 +574,11 @@ def tracking_figure(shot, result, markers, out_png, picks=None):
                                 "" if frames[f].get("solved", True) else " (interpolated)")
         cv2.putText(crop, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 2, cv2.LINE_AA)
         cv2.putText(crop, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+        row = (check or {}).get("frames", {}).get(f)
+        if row:
+            txt = f"held out: {row['tracked']:.1f} px (interp. {row['interpolated']:.1f})"
+            cv2.putText(crop, txt, (6, 232), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 255), 2, cv2.LINE_AA)
+            cv2.putText(crop, txt, (6, 232), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
         tiles.append(crop)
     strip = np.concatenate(tiles, axis=1)
     Wp = strip.shape[1]
@@ -587,10 +606,14 @@ def tracking_figure(shot, result, markers, out_png, picks=None):
     for t in np.linspace(0, ymax, 3):
         cv2.putText(plot, f"{t:.3g}", (5, Y(t) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
     title = (f"{os.path.basename(shot['clip'])}: tracked model over the footage (green = left side, "
-             f"orange = right, magenta = the 2D markers); below: residual per frame ({result['method']})")
+             f"orange = right, magenta = the keyframes' 2D markers, yellow = held-out markers); "
+             f"below: residual per frame ({result['method']})")
     cv2.putText(plot, title, (x0, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)
     solved = result.get("solved_frames")
     tracked = f"; tracked {len(solved)}/{b - a + 1} frames" if solved is not None and result["method"] == "tracker" else ""
+    if check:
+        tracked += (f"; held-out markers: tracked {check['mean']['tracked']:.2f} px, keyframes interpolated "
+                    f"{check['mean']['interpolated']:.2f} px (mean over {len(check['frames'])} frames)")
     cv2.putText(plot, f"frame {a} .. {b}; grey lines = keyframes{tracked}" +
                 ("" if finite.size else "  (no residuals: keyframes interpolated, tracker not built)"),
                 (x0, Hp - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)

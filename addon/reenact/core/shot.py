@@ -35,13 +35,15 @@ translation in world. Pixels: x right, y down, origin at the image's top-left co
       "constraints": [                 # scene constraints (seed §3.2), see CONSTRAINT_TYPES
         {"type": "floor_contact", "segment": "left_foot", "frames": [5, 14],
          "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}},
+        {"type": "foot_plant", "segment": "left_foot", "frames": [5, 9]},  # planted: no sliding
         {"type": "straight_walk", "segment": "pelvis", "frames": [1, 40], "direction": [0, -1, 0]},
         {"type": "constant_speed", "segment": "pelvis", "frames": [1, 40]},
         {"type": "plane", "segment": "right_hand", "frames": [20, 22],
          "plane": {"point": [...], "normal": [...]}}
       ],
-      "settings": {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4}
-    }
+      "settings": {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
+                   "interval_start": "TRACK"}  # or "INTERPOLATE": start each keyframe interval
+    }                                          # from the keyframes' interpolation (low frame rates)
 
 A constraints file (`--constraints FILE`) is either a list of constraints or {"constraints": [...]}.
 """
@@ -50,9 +52,11 @@ import math
 import os
 
 FORMAT_VERSION = 1
-CONSTRAINT_TYPES = ("floor_contact", "straight_walk", "constant_speed", "plane")
+CONSTRAINT_TYPES = ("floor_contact", "foot_plant", "straight_walk", "constant_speed", "plane")
 TRACKER_MODES = ("FULL", "PAPER")
-DEFAULT_SETTINGS = {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4}
+INTERVAL_STARTS = ("TRACK", "INTERPOLATE")
+DEFAULT_SETTINGS = {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
+                    "interval_start": "TRACK"}
 
 
 class ShotError(ValueError):
@@ -207,6 +211,7 @@ def validate_constraint(src, where, c):
            "weight": _number(src, f"{where}.weight", c.get("weight", 1.0))}
     if kind in ("floor_contact", "plane"):
         out["plane"] = _plane(src, f"{where}.plane", c.get("plane", {}))
+    if kind in ("floor_contact", "plane", "foot_plant"):
         out["point"] = _vector(src, f"{where}.point", c.get("point", [0, 0, 0]), 3)  # segment frame
     if kind == "straight_walk":
         d = _vector(src, f"{where}.direction", c.get("direction", [0, -1, 0]), 3)
@@ -337,6 +342,8 @@ def validate(data, src="<shot>"):
         settings[key] = value
     if settings["mode"] not in TRACKER_MODES:
         _fail(src, "settings.mode", f"expected one of {', '.join(TRACKER_MODES)}")
+    if settings["interval_start"] not in INTERVAL_STARTS:
+        _fail(src, "settings.interval_start", f"expected one of {', '.join(INTERVAL_STARTS)}")
     for key in ("pyramid_levels", "iterations"):
         if isinstance(settings[key], bool) or not isinstance(settings[key], int) or settings[key] < 1:
             _fail(src, f"settings.{key}", "expected a positive integer")

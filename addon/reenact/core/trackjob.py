@@ -232,6 +232,13 @@ def native_constraints(shot, keyframes):
             n_ = np.asarray(c["plane"]["normal"], float)
             base.update(point=(c["segment"], tuple(c.get("point", (0, 0, 0)))), quantity="position",
                         normal=tuple(n_), offset=float(n_ @ np.asarray(c["plane"]["point"], float)))
+        elif c["type"] == "foot_plant":
+            # a planted foot does not move: zero velocity of its point along x, y and z (three
+            # rows d^T qdot = 0 of seed eq. 14); holds the depth a single view leaves open
+            for axis, normal in zip("xyz", np.eye(3)):
+                out.append(dict(base, name=f"{base['name']}:{axis}", point=(c["segment"], tuple(c.get("point", (0, 0, 0)))),
+                                quantity="velocity", normal=tuple(normal), offset=0.0))
+            continue
         elif c["type"] == "straight_walk":
             d = _horizontal(c["direction"])
             across = np.cross(np.array([0.0, 0.0, 1.0]), d)
@@ -253,6 +260,7 @@ def native_settings(settings):
     s["pyramid_levels"] = int(settings["pyramid_levels"])
     s["iterations"] = int(settings["iterations"])
     s["points_per_pixel"] = float(settings["points_per_pixel"])
+    s["interval_start"] = settings.get("interval_start", "TRACK").lower()
     return s
 
 

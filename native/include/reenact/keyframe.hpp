@@ -21,6 +21,7 @@ struct Stretch {
   std::string error;
   bool read_error = false; // the failure was a frame that could not be read, not divergence
   bool cancelled = false;
+  std::string warning;     // trouble the solve recovered from (the result holds every frame)
 };
 
 // Sequential per-frame tracking from `from` (pose known) to `to` (either direction), frames in

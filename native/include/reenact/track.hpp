@@ -18,6 +18,10 @@
 namespace reenact {
 
 enum class KeyframeMode { Full, Paper };
+// Where the full interval solve starts: frame-to-frame tracking from both keyframes (blended;
+// the keyframes' interpolation stands in where a pass diverged), or the interpolation alone
+// (low frame rates: steps between frames too big for frame-to-frame tracking to hold on).
+enum class IntervalStart { Track, Interpolate };
 
 struct TrackSettings {
   KeyframeMode mode = KeyframeMode::Full;
@@ -37,6 +41,8 @@ struct TrackSettings {
   // Full keyframe mode
   int full_iterations = 4;      // Gauss-Newton iterations over each interval
   int full_level = 0;           // finest level of the interval solve (coarser first)
+  int full_coarse_levels = 1;   // ...starting this many levels coarser, one iteration each
+  IntervalStart interval_start = IntervalStart::Track;
   int init_level = 0;           // its forward/backward starting passes stop at this level...
   int init_iterations = 3;      // ...with this many iterations per level
   double smoothness = 2e-3;     // acceleration prior (x mean diag), keeps unobservable DOF calm
@@ -90,6 +96,7 @@ struct TrackResult {
   int frames_done = 0;
   TrackStatus status = TrackStatus::Ok;
   std::string error;               // names the frame for Diverged / Failed
+  std::vector<std::string> warnings;  // recovered trouble (a starting pass diverged), by frame
 };
 
 // Called once per tracked frame; return false to cancel (the frames done are returned).
