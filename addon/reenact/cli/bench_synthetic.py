@@ -51,6 +51,9 @@ def add_synthetic_arguments(p):
     p.add_argument("--json", required=True, dest="json_out", help="write the figures here")
     p.add_argument("--plot", help="write a PNG plot: error over time + overlay strip")
     p.add_argument("--no-tracker", action="store_true", help="render and score the baseline only")
+    p.add_argument("--settings", default="{}",
+                   help='tracker settings as JSON, e.g. \'{"interval_start": "interpolate"}\' '
+                        "(keys: reenact._native.default_track_settings())")
 
 
 def add_speed_arguments(p):
@@ -429,6 +432,17 @@ def native_camera(N, cam, cam_from_world):
                     np.asarray(cam_from_world, float))
 
 
+def tracker_settings(args):
+    """--settings as a dict (a one-line error for bad JSON; unknown keys are the tracker's error)."""
+    try:
+        s = json.loads(getattr(args, "settings", "{}") or "{}")
+    except ValueError as exc:
+        raise ReenactError(f"--settings: not JSON ({exc})") from None
+    if not isinstance(s, dict):
+        raise ReenactError("--settings: expected a JSON object")
+    return s
+
+
 def run_tracker(N, mode, clip, motion, cam, keyframes, settings=None):
     """Track `clip` with the native tracker (issue 4) in `mode` ('full' or 'paper'), given the
     true poses at the keyframes. Returns (rotations (n, K, 4), root (n, 3), seconds, info).
@@ -610,7 +624,7 @@ def run_synthetic(args):
     track_info = {}
     if N is not None:
         for mode in ("full", "paper"):
-            R, T, secs, info = run_tracker(N, mode, clip, motion, cam, keyframes)
+            R, T, secs, info = run_tracker(N, mode, clip, motion, cam, keyframes, tracker_settings(args))
             Jt = joints_from_pose(motion["rest_model"], R, T)
             e2, e3 = score(J, Jt, cam, keyframes, names)
             results[mode] = summary(e2, e3, keyframes)
@@ -638,7 +652,7 @@ def run_synthetic(args):
         interp_mpjpe_mm=results["interp"]["mpjpe_mm"],
         track_fps=track_info.get("full", {}).get("track_fps"), decode_fps=dec_fps,
         decode_pyramid_fps=_pyramid_fps(N, clip) if N is not None else None,
-        tracker=track_info,
+        tracker=track_info, tracker_settings=tracker_settings(args),
         points_per_frame=track_info.get("full", {}).get("points_per_frame"),
         dof=int(N.human_from_joints(list(motion["rest"]), np.array(list(motion["rest"].values()))).nv)
         if N is not None else _native_dof(motion),
