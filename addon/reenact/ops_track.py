@@ -859,6 +859,8 @@ class REENACT_OT_track_actor(bpy.types.Operator):
             self.report({'INFO'}, self._summary)
         if result.get("error"):
             self.report({'WARNING'}, result["error"])
+        for w in result.get("warnings") or []:
+            self.report({'WARNING'}, w)
         return {'FINISHED'}
 
 

@@ -102,7 +102,8 @@ def _run_files(args):
     if args.json_out:
         out = {"reenact_track": 1, "clip": clip_path, "fps": shot.get("fps"),
                "frame_range": [frames[0]["frame"], frames[-1]["frame"]] if frames else None,
-               "status": result["status"], "error": result["error"], "keyframes": result["keyframes"],
+               "status": result["status"], "error": result["error"], "warnings": result.get("warnings", []),
+               "keyframes": result["keyframes"],
                "settings": shot["settings"], "seconds": seconds, "frames": frames}
         tmp = f"{args.json_out}.tmp{os.getpid()}"
         try:
@@ -118,6 +119,8 @@ def _run_files(args):
     print(f"reenact: {summary}")
     if result["error"]:
         log(f"reenact: warning: {result['error']}")
+    for w in result.get("warnings", []):
+        log(f"reenact: warning: {w}")
     return 0 if frames and result["status"] in ("ok", "diverged") else 1
 
 

@@ -281,7 +281,8 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     """Track a shot over video frames [first, last] (1-based, inclusive; default the shot's
     frame_range or first keyframe .. clip end). `progress(fraction, message)` returns False to
     cancel. Returns {"frames": [{frame, root_translation, rotations, residual, confidence,
-    joints_2d}], "cancelled", "status", "error", "keyframes" (as used)}."""
+    joints_2d}], "cancelled", "status", "error", "warnings" (trouble the tracker recovered from,
+    e.g. a starting pass that diverged), "keyframes" (as used)}."""
     n = _n()
     settings = native_settings(shot["settings"])
     clip = open_clip(shot.get("clip"), levels=max(4, settings["pyramid_levels"]))
@@ -348,7 +349,8 @@ def track(shot, video_range=None, progress=None, stop_after=0):
                                                    if isinstance(cameras, list) else cameras, p)})
     status = out["status"]
     return {"frames": frames, "cancelled": status == "cancelled", "status": status,
-            "error": out.get("error") or None, "keyframes": [k["frame"] for k in keyframes]}
+            "error": out.get("error") or None, "warnings": list(out.get("warnings") or []),
+            "keyframes": [k["frame"] for k in keyframes]}
 
 
 def _mean_px(r, count):
