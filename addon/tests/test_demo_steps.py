@@ -68,7 +68,10 @@ def test_vtest_walk_is_tracked_every_frame_and_holds_to_held_out_markers():
     assert len(check["frames"]) >= 3
     print("held-out markers:", check["mean"])
     assert check["mean"]["tracked"] < 8.0, check
-    assert check["mean"]["tracked"] < 1.5 * check["mean"]["interpolated"] + 1.0, check
+    # and closer to the footage than interpolating the same keyframes, also on the frames no
+    # setting was chosen on
+    assert check["mean"]["tracked"] < check["mean"]["interpolated"], check
+    assert check["split"]["test"]["tracked"] < check["split"]["test"]["interpolated"], check["split"]
 
 
 def test_resample_keeps_the_ends_and_counts_frames():

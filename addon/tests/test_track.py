@@ -249,3 +249,22 @@ def test_foot_plant_holds_the_foot_where_the_image_would_move_it(scene):
     free, planted = ankle_path([]), ankle_path(rows)
     assert np.linalg.norm(free[-1] - free[0]) > 0.06          # the image moves it ~9 cm
     assert np.abs(planted - planted[0]).max() < 2e-3, planted - planted[0]
+
+
+def test_shot_settings_reach_the_native_tracker():
+    from reenact.core import shot as shotfmt, trackjob
+
+    spec = shotfmt.validate({"camera": {"focal_px": 170.0, "cam_from_world": np.eye(4).tolist()},
+                             "keyframes": [{"frame": 1, "root_translation": [0, 0, 1], "rotations": {}}],
+                             "settings": {"interval_start": "INTERPOLATE", "tracker": {"smoothness": 0.05}}})
+    s = trackjob.native_settings(spec["settings"])
+    assert s["interval_start"] == "interpolate" and s["smoothness"] == 0.05
+    assert N.default_track_settings()["interval_start"] == "track"
+    spec["settings"]["tracker"] = {"smoothnes": 1.0}
+    with pytest.raises(ValueError, match="unknown tracker setting 'smoothnes'"):
+        trackjob.native_settings(spec["settings"])
+
+def test_interval_start_setting_is_checked(scene):
+    model, cam, pattern, truth = scene
+    with pytest.raises(ValueError, match="interval_start"):
+        N.track(model, N.Clip(pattern), cam, {0: truth[0], 9: truth[9]}, settings={"interval_start": "guess"})

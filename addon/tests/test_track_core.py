@@ -48,6 +48,17 @@ def test_shot_errors_name_file_and_field(tmp_path):
         shot.validate(_minimal_shot(camera={"focal_px": float("nan"), "cam_from_world": np.eye(4).tolist()}))
 
 
+def test_expert_tracker_settings_pass_through_and_are_checked():
+    s = shot.validate(_minimal_shot(settings={"interval_start": "INTERPOLATE", "tracker": {"smoothness": 0.02}}))
+    assert s["settings"]["tracker"] == {"smoothness": 0.02} and s["settings"]["interval_start"] == "INTERPOLATE"
+    with pytest.raises(shot.ShotError, match="settings.interval_start"):
+        shot.validate(_minimal_shot(settings={"interval_start": "GUESS"}))
+    with pytest.raises(shot.ShotError, match="settings.tracker"):
+        shot.validate(_minimal_shot(settings={"tracker": {"smoothness": [1]}}))
+    with pytest.raises(shot.ShotError, match="settings.tracker.smoothness"):
+        shot.validate(_minimal_shot(settings={"tracker": {"smoothness": float("inf")}}))
+
+
 def test_constraints_file_is_appended(tmp_path):
     a, c = tmp_path / "a.json", tmp_path / "c.json"
     shot.save(str(a), _minimal_shot())

@@ -91,6 +91,10 @@ def run(args):
     D._say(f"walk vs held-out markers ({len(check['frames'])} frames): tracked {check['mean']['tracked']:.2f} px, "
            f"keyframes interpolated {check['mean']['interpolated']:.2f} px; per frame " +
            ", ".join(f"{f}: {r['tracked']:.1f}/{r['interpolated']:.1f}" for f, r in sorted(check["frames"].items())))
+    for name, v in check["split"].items():
+        D._say(f"  {name} frames {v['frames']}: tracked {v['tracked']:.2f} px, interpolated {v['interpolated']:.2f} px")
+    D._say("  by joints (tracked/interpolated px): " +
+           ", ".join(f"{g} {v['tracked']:.1f}/{v['interpolated']:.1f}" for g, v in check["groups"].items()))
     held_out = D.read_json(check_path, "held-out markers")["markers"]
     picks = sorted(set([1, 22] + list(check["frames"])))
     fig_walk = D.tracking_figure(walk_shot, walk, markers, os.path.join(D.WORK, "vtest_walk_tracking.png"),

@@ -369,6 +369,11 @@ def check_markers(shot, frames, check_path):
     interp = {fr["frame"]: fr for fr in interpolate(shot, a, b)}
     keys = {k["frame"] for k in shot["keyframes"]}
     per = {}
+    groups = {"head": ("head_top", "head", "neck"),
+              "torso": ("left_shoulder", "right_shoulder", "left_hip", "right_hip"),
+              "legs": ("left_knee", "right_knee", "left_ankle", "right_ankle", "left_toe", "right_toe"),
+              "wrists": ("left_wrist", "right_wrist")}
+    by_group = {g: {"tracked": [], "interpolated": []} for g in groups}
     for m in check.get("markers", []):
         f = int(m["frame"])
         if f in keys or f not in got:
@@ -377,15 +382,23 @@ def check_markers(shot, frames, check_path):
         row = {}
         for label, fr in (("tracked", got[f]), ("interpolated", interp[f])):
             uv = TJ.project_joints(model, cam, TJ.to_native_pose(model, fr))
-            d = [math.hypot(uv[j][0] - xy[0], uv[j][1] - xy[1]) for j, xy in m["joints"].items() if j in uv]
-            row[label] = float(np.mean(d)) if d else float("nan")
-            row["joints"] = len(d)
+            dj = {j: math.hypot(uv[j][0] - xy[0], uv[j][1] - xy[1]) for j, xy in m["joints"].items() if j in uv}
+            row[label] = float(np.mean(list(dj.values()))) if dj else float("nan")
+            row["joints"] = len(dj)
+            for g, names in groups.items():
+                by_group[g][label] += [dj[j] for j in names if j in dj]
         per[f] = row
     if not per:
         raise ReenactError(f"{check_path}: no held-out marker frame inside the shot (frames {a}-{b}, "
                            f"keyframes {sorted(keys)})")
     mean = {k: float(np.mean([r[k] for r in per.values()])) for k in ("tracked", "interpolated")}
-    return {"frames": per, "mean": mean, "path": check_path}
+    group_mean = {g: {k: float(np.mean(v)) for k, v in d.items() if v} for g, d in by_group.items()}
+    # frames the shot's settings were chosen on vs frames never used for any choice
+    tuning = [f for f in check.get("tuning_frames", []) if f in per]
+    test = [f for f in per if f not in tuning]
+    split = {name: {k: float(np.mean([per[f][k] for f in fs])) for k in ("tracked", "interpolated")} | {"frames": fs}
+             for name, fs in (("tuning", tuning), ("test", test)) if fs}
+    return {"frames": per, "mean": mean, "groups": group_mean, "split": split, "path": check_path}
 
 
 def interpolate(shot, a, b):

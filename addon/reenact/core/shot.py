@@ -42,8 +42,10 @@ translation in world. Pixels: x right, y down, origin at the image's top-left co
          "plane": {"point": [...], "normal": [...]}}
       ],
       "settings": {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
-                   "interval_start": "TRACK"}  # or "INTERPOLATE": start each keyframe interval
-    }                                          # from the keyframes' interpolation (low frame rates)
+                   "interval_start": "TRACK",  # or "INTERPOLATE": start each keyframe interval
+                                               # from the keyframes' interpolation (low frame rates)
+                   "tracker": {"smoothness": 0.02}}   # optional: native tracker settings as they
+    }                                                 # are (_native.default_track_settings())
 
 A constraints file (`--constraints FILE`) is either a list of constraints or {"constraints": [...]}.
 """
@@ -348,6 +350,17 @@ def validate(data, src="<shot>"):
         if isinstance(settings[key], bool) or not isinstance(settings[key], int) or settings[key] < 1:
             _fail(src, f"settings.{key}", "expected a positive integer")
     settings["points_per_pixel"] = _number(src, "settings.points_per_pixel", settings["points_per_pixel"])
+    # expert settings passed to the native tracker as they are (its default_track_settings() keys)
+    tracker = given.get("tracker", {})
+    if not isinstance(tracker, dict) or not all(
+            isinstance(k, str) and isinstance(v, (int, float, str)) and not isinstance(v, bool)
+            for k, v in tracker.items()):
+        _fail(src, "settings.tracker", "expected an object of tracker settings (name: number or word)")
+    for k, v in tracker.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            _fail(src, f"settings.tracker.{k}", "expected a finite number")
+    if tracker:
+        settings["tracker"] = dict(tracker)
     shot["settings"] = settings
 
     if not shot["keyframes"] and not shot["markers"]:

@@ -261,6 +261,11 @@ def native_settings(settings):
     s["iterations"] = int(settings["iterations"])
     s["points_per_pixel"] = float(settings["points_per_pixel"])
     s["interval_start"] = settings.get("interval_start", "TRACK").lower()
+    unknown = sorted(set(settings.get("tracker", {})) - set(s))
+    if unknown:
+        raise ValueError(f"settings.tracker: unknown tracker setting {unknown[0]!r} "
+                         f"(known: {', '.join(sorted(s))})")
+    s.update(settings.get("tracker", {}))
     return s
 
 
