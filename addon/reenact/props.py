@@ -69,7 +69,9 @@ class REENACT_PG_actor(bpy.types.PropertyGroup):
     interval_start: EnumProperty(name="Start Intervals", items=[
         ('TRACK', "Track", "Each keyframe interval starts from frame-to-frame tracking from both of its keyframes"),
         ('INTERPOLATE', "Interpolate", "Each keyframe interval starts from the keyframes' interpolation: for low "
-         "frame rates or small actors, where limbs move farther than their width from frame to frame")],
+         "frame rates or small actors, where limbs move farther than their width from frame to frame"),
+        ('AUTO', "Both", "Solve each interval from both starts and keep the one the images agree with better "
+         "(twice the tracking time)")],
         default='TRACK')
     on_cancel: EnumProperty(name="On Cancel", items=[
         ('DISCARD', "Keep Nothing", "Esc leaves the armature's animation as it was"),

@@ -268,3 +268,11 @@ def test_interval_start_setting_is_checked(scene):
     model, cam, pattern, truth = scene
     with pytest.raises(ValueError, match="interval_start"):
         N.track(model, N.Clip(pattern), cam, {0: truth[0], 9: truth[9]}, settings={"interval_start": "guess"})
+
+
+@pytest.mark.parametrize("key,value", [("raster_width", 0), ("full_iterations", -1), ("smoothness", -1.0),
+                                       ("robust_scale", 0.0)])
+def test_settings_out_of_range_are_refused_by_name(scene, key, value):
+    model, cam, pattern, truth = scene
+    with pytest.raises(ValueError, match=key):
+        N.track(model, N.Clip(pattern), cam, {0: truth[0]}, settings={key: value}, last_frame=3)

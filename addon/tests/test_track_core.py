@@ -130,3 +130,12 @@ def test_replace_range_and_continuity():
     assert merged == {1: "a", 2: "b", 3: "b", 4: "a"}
     qs = posecurve.make_continuous([[1, 0, 0, 0], [-0.99, -0.1, 0, 0]])
     assert np.dot(qs[0], qs[1]) > 0
+
+
+def test_native_frame_numbers_become_the_artists():
+    from reenact.core import trackjob
+
+    msg = "tracking diverged at frame 3: the root moved too far in one frame (forward pass from frame 0; frames 2..5)"
+    assert trackjob.video_frames_in(msg) == ("tracking diverged at frame 4: the root moved too far in one frame "
+                                              "(forward pass from frame 1; frames 2..5)")
+    assert trackjob.video_frames_in(None) == ""

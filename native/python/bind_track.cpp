@@ -166,7 +166,8 @@ TrackSettings settings_arg(const py::handle& obj) {
       for (auto& c : m) c = char(std::tolower(c));
       if (m == "track") s.interval_start = IntervalStart::Track;
       else if (m == "interpolate") s.interval_start = IntervalStart::Interpolate;
-      else throw py::value_error("settings['interval_start'] must be 'track' or 'interpolate', got '" + m + "'");
+      else if (m == "auto") s.interval_start = IntervalStart::Auto;
+      else throw py::value_error("settings['interval_start'] must be 'track', 'interpolate' or 'auto', got '" + m + "'");
     }
     else if (k == "init_level") s.init_level = int(num());
     else if (k == "init_iterations") s.init_iterations = int(num());
@@ -204,7 +205,9 @@ py::dict settings_dict(const TrackSettings& s) {
   d["full_iterations"] = s.full_iterations;
   d["full_level"] = s.full_level;
   d["full_coarse_levels"] = s.full_coarse_levels;
-  d["interval_start"] = s.interval_start == IntervalStart::Track ? "track" : "interpolate";
+  d["interval_start"] = s.interval_start == IntervalStart::Track       ? "track"
+                        : s.interval_start == IntervalStart::Interpolate ? "interpolate"
+                                                                         : "auto";
   d["init_level"] = s.init_level;
   d["init_iterations"] = s.init_iterations;
   d["smoothness"] = s.smoothness;

@@ -226,7 +226,84 @@ void add_band(std::vector<std::vector<MatX>>& B, int i, int j, const MatX& M) {
 
 }  // namespace
 
+namespace {
+
+Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+                            const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll);
+
+// How well an interval's frames agree with the images: the pair terms between consecutive
+// frames plus each frame against both keyframes' own appearance (what drift shows in), robust
+// costs at the finest level with one fixed Tukey scale, so that two solutions compare.
+double interval_image_cost(const TrackInput& in, const TrackSettings& s, PointSampler& sampler, int a,
+                           const std::vector<Pose>& Q) {
+  const Model& model = *in.model;
+  const int M = int(Q.size()), b = a + M - 1;
+  const double k = s.robust_scale * std::max(s.robust_floor, 0.04);
+  auto level_of = [&](int t) -> const ImageLevel& {
+    auto f = in.clip->frame(t);
+    return f->levels[std::min<int>(s.full_level, int(f->levels.size()) - 1)];
+  };
+  Data d0(model), d1(model), dk(model);
+  AnchorTemplate ta, tb;
+  forward_kinematics(model, dk, Q[0]);
+  const ImageLevel& La = level_of(a);
+  ta.build(model, sampler, dk, in.camera(a), La, level_camera(in.camera(a), La.scale), s.min_gradient);
+  forward_kinematics(model, dk, Q[M - 1]);
+  const ImageLevel& Lb = level_of(b);
+  tb.build(model, sampler, dk, in.camera(b), Lb, level_camera(in.camera(b), Lb.scale), s.min_gradient);
+  double cost = 0;
+  for (int i = 0; i + 1 < M; ++i) {
+    const int t = a + i;
+    forward_kinematics(model, d0, Q[i]);
+    forward_kinematics(model, d1, Q[i + 1]);
+    const ImageLevel& L0 = level_of(t);
+    const ImageLevel& L1 = level_of(t + 1);
+    PairTerm P;
+    P.k_tukey = k;
+    int inl;
+    double rms;
+    cost += P.evaluate(model, s, sampler, d0, d1, L0, L1, level_camera(in.camera(t), L0.scale),
+                       level_camera(in.camera(t + 1), L1.scale), in.camera(t), false, inl, rms);
+    if (i == 0) continue;
+    sampler.sample(model, d0, in.camera(t));
+    for (int side = 0; side < 2; ++side) {
+      AnchorTerm T;
+      T.k_tukey = k;
+      const AnchorTemplate& tm = side == 0 ? ta : tb;
+      T.update_seen(sampler, tm, d0);
+      const double w = side == 0 ? double(b - t) / (b - a) : double(t - a) / (b - a);
+      cost += w * T.evaluate(model, s, tm, d0, L0, level_camera(in.camera(t), L0.scale), false);
+    }
+  }
+  return cost;
+}
+
+}  // namespace
+
 Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+                            const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
+  if (s.interval_start != IntervalStart::Auto)
+    return solve_interval_from(in, s, tracker, a, b, Ka, Kb, before_a, poll);
+  TrackSettings st = s;
+  st.interval_start = IntervalStart::Track;
+  Stretch tracked = solve_interval_from(in, st, tracker, a, b, Ka, Kb, before_a, poll);
+  if (tracked.cancelled || tracked.read_error) return tracked;
+  st.interval_start = IntervalStart::Interpolate;
+  Stretch interpolated = solve_interval_from(in, st, tracker, a, b, Ka, Kb, before_a, poll);
+  if (interpolated.cancelled) return tracked;
+  // A start that ended the interval early (footage that breaks) cannot be compared: keep the other.
+  const int M = b - a + 1;
+  const bool t_ok = int(tracked.poses.size()) == M && tracked.failed_frame < 0;
+  const bool i_ok = int(interpolated.poses.size()) == M && interpolated.failed_frame < 0;
+  if (!t_ok || !i_ok) return t_ok ? tracked : interpolated;
+  const double ct = interval_image_cost(in, s, tracker.sampler(), a, tracked.poses);
+  const double ci = interval_image_cost(in, s, tracker.sampler(), a, interpolated.poses);
+  return ci < ct ? interpolated : tracked;
+}
+
+namespace {
+
+Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
                             const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
   const Model& model = *in.model;
   Clip& clip = *in.clip;
@@ -497,8 +574,8 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
     for (int i = 1; i + 1 < M; ++i)
       if (resid[i] > 0.08 && resid[i] > s.divergence_factor * med) {
         if (fwd.failed_frame < 0)  // forward alone reached b: keep it, say why
-          fwd.warning = bwd.error + " (backward pass from frame " + std::to_string(b) + "); frames " +
-                        std::to_string(a + 1) + ".." + std::to_string(b - 1) + " kept from forward tracking only";
+          fwd.warning = bwd.error + " (backward pass from frame " + std::to_string(b) +
+                        "); the interval from frame " + std::to_string(a) + " kept from forward tracking only";
         return fwd;
       }
   }
@@ -513,6 +590,8 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
   out.confidence[0] = 1.0;
   return out;
 }
+
+}  // namespace
 
 Stretch solve_interval_paper(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
                              const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {

@@ -352,6 +352,12 @@ void validate(const TrackInput& in, const TrackSettings& s) {
       throw std::invalid_argument("track: joint track on segment " + std::to_string(t.segment) + " not in the model");
   if (s.pyramid_levels < 1 || s.iterations < 1 || s.max_points < 8)
     throw std::invalid_argument("track: settings need pyramid_levels >= 1, iterations >= 1, max_points >= 8");
+  if (s.raster_width < 16) throw std::invalid_argument("track: settings need raster_width >= 16 (the visibility z-buffer)");
+  if (s.full_iterations < 0 || s.full_coarse_levels < 0 || s.full_level < 0 || s.init_level < 0)
+    throw std::invalid_argument("track: settings need full_iterations, full_coarse_levels, full_level, init_level >= 0");
+  if (!(s.points_per_pixel > 0) || !(s.smoothness >= 0) || !(s.anchor_weight >= 0) || !(s.robust_scale > 0))
+    throw std::invalid_argument("track: settings need points_per_pixel > 0, robust_scale > 0, smoothness and "
+                                "anchor_weight >= 0");
 }
 
 TrackResult track(const TrackInput& in, const TrackSettings& settings, const ProgressFn& progress) {
@@ -555,12 +561,14 @@ Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracke
         if (step * reach[k] > s.max_root_step) why = "segment '" + seg.name + "' turned too far in one frame";
         else held.push_back(int(k));
       }
-      if (why.empty())
+      if (why.empty()) {
         for (int k : held) {
           const Segment& seg = model.segments[k];
           est.pose.rotations[k] = poses.back().rotations[k];
           est.qdot.segment(seg.idx_v, seg.nv).setZero();
         }
+        if (!held.empty()) est.confidence *= 0.5;  // a part of the body was not followed here
+      }
     }
     if (!why.empty()) {
       st.failed_frame = g;

@@ -176,7 +176,11 @@ TEST(keyframe, diverged_start_falls_back_to_interpolation_and_is_refined) {
   s.max_root_step = 0.5;
   s.interval_start = IntervalStart::Interpolate;
   const TrackResult from_keys = track(in, s);
-  for (const TrackResult* r : {&diverged, &from_keys}) {
+  s.interval_start = IntervalStart::Track;
+  const TrackResult tracked = track(in, s);
+  s.interval_start = IntervalStart::Auto;  // both starts, the one the images agree with kept
+  const TrackResult both = track(in, s);
+  for (const TrackResult* r : {&diverged, &from_keys, &tracked, &both}) {
     ASSERT_EQ(r->status, TrackStatus::Ok) << r->error;
     ASSERT_EQ(int(r->poses.size()), F);
     for (int t = 0; t < F; ++t) EXPECT_TRUE(r->solved[t]) << t;
@@ -190,4 +194,10 @@ TEST(keyframe, diverged_start_falls_back_to_interpolation_and_is_refined) {
               e_interp, e_div, e_keys);
   EXPECT_LT(e_div, 0.6 * e_interp);
   EXPECT_LT(e_keys, 0.6 * e_interp);
+  const double e_track = mean_err(tracked.poses), e_both = mean_err(both.poses);
+  std::printf("tracked start %.2f px, auto %.2f px\n", e_track, e_both);
+  // Auto keeps one of the two solves whole (the one with the lower image cost: here the tracked
+  // start, which fits the texture better though its joints are farther off: the image cost is
+  // what the tracker can see, not the truth)
+  EXPECT_TRUE(e_both == e_track || e_both == e_keys) << e_both;
 }

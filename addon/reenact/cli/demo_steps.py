@@ -237,9 +237,9 @@ def native_track(shot, a, b, progress=None):
                   first_frame=a - 1, last_frame=b - 1,
                   progress=(lambda f, r: progress(f + 1, r)) if progress else None)
     if res["status"] not in ("ok",):
-        _say(f"tracker status {res['status']}: {res.get('error', '')}")
+        _say(f"tracker status {res['status']}: {TJ.video_frames_in(res.get('error', ''))}")
     for w in res.get("warnings", []):
-        _say(f"tracker: {w}")
+        _say(f"tracker: {TJ.video_frames_in(w)}")
     segs = list(model.segment_names)
     frames = []
     for i, row in enumerate(np.asarray(res["poses"], float)):
@@ -251,12 +251,12 @@ def native_track(shot, a, b, progress=None):
                        "residual": float(res["residual"][i]), "points": int(res["points"][i]),
                        "confidence": float(res["confidence"][i])})
     if not frames:
-        raise ReenactError(f"tracking {shot['clip']}: no frame solved ({res['status']}: {res.get('error', '')})")
+        raise ReenactError(f"tracking {shot['clip']}: no frame solved ({res['status']}: {TJ.video_frames_in(res.get('error', ''))})")
     frames, rejected = plausible(shot, model, frames, a, b)
     if rejected:
         _say(f"tracked frames {rejected} rejected: their joints land more than 12 % of the body's "
              "height in pixels from the keyframes' interpolation (a lost track)")
-    return fill_unsolved(frames, a, b), res["status"], res.get("error", "")
+    return fill_unsolved(frames, a, b), res["status"], TJ.video_frames_in(res.get("error", ""))
 
 
 def plausible(shot, model, frames, a, b, fraction=0.12):

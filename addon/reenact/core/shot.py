@@ -56,7 +56,7 @@ import os
 FORMAT_VERSION = 1
 CONSTRAINT_TYPES = ("floor_contact", "foot_plant", "straight_walk", "constant_speed", "plane")
 TRACKER_MODES = ("FULL", "PAPER")
-INTERVAL_STARTS = ("TRACK", "INTERPOLATE")
+INTERVAL_STARTS = ("TRACK", "INTERPOLATE", "AUTO")
 DEFAULT_SETTINGS = {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
                     "interval_start": "TRACK"}
 

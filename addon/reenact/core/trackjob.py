@@ -8,6 +8,7 @@ Model description (stored on an armature as JSON and used by the add-on's pose c
      "landmarks": [{"name", "segment" (index), "p_segment" [x, y, z]}]}
 """
 import math
+import re
 
 import numpy as np
 
@@ -282,6 +283,12 @@ def open_clip(path, levels=4):
     return clip
 
 
+def video_frames_in(message):
+    """The native tracker names clip frames from 0; shots, markers and the artist count video
+    frames from 1. Rewrites each 'frame N' of a native message into the artist's numbering."""
+    return re.sub(r"\bframe (\d+)", lambda m: f"frame {int(m.group(1)) + 1}", message or "")
+
+
 def track(shot, video_range=None, progress=None, stop_after=0):
     """Track a shot over video frames [first, last] (1-based, inclusive; default the shot's
     frame_range or first keyframe .. clip end). `progress(fraction, message)` returns False to
@@ -354,7 +361,8 @@ def track(shot, video_range=None, progress=None, stop_after=0):
                                                    if isinstance(cameras, list) else cameras, p)})
     status = out["status"]
     return {"frames": frames, "cancelled": status == "cancelled", "status": status,
-            "error": out.get("error") or None, "warnings": list(out.get("warnings") or []),
+            "error": video_frames_in(out.get("error")) or None,
+            "warnings": [video_frames_in(w) for w in out.get("warnings") or []],
             "keyframes": [k["frame"] for k in keyframes]}
 
 

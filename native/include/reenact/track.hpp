@@ -20,8 +20,10 @@ namespace reenact {
 enum class KeyframeMode { Full, Paper };
 // Where the full interval solve starts: frame-to-frame tracking from both keyframes (blended;
 // the keyframes' interpolation stands in where a pass diverged), or the interpolation alone
-// (low frame rates: steps between frames too big for frame-to-frame tracking to hold on).
-enum class IntervalStart { Track, Interpolate };
+// (low frame rates: steps between frames too big for frame-to-frame tracking to hold on), or
+// both, keeping per interval the solve whose frames agree better with the images (Auto; twice
+// the work).
+enum class IntervalStart { Track, Interpolate, Auto };
 
 struct TrackSettings {
   KeyframeMode mode = KeyframeMode::Full;
