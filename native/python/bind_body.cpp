@@ -8,6 +8,7 @@
 #include <limits>
 #include <sstream>
 
+#include "args.hpp"
 #include "reenact/body.hpp"
 #include "reenact/camera.hpp"
 #include "reenact/collision.hpp"
@@ -18,48 +19,13 @@ using namespace reenact;
 
 namespace {
 
-using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
-
-std::string shape_str(const py::array& a) {
-  std::ostringstream s;
-  s << "(";
-  for (py::ssize_t i = 0; i < a.ndim(); ++i) s << (i ? ", " : "") << a.shape(i);
-  if (a.ndim() == 1) s << ",";
-  s << ")";
-  return s.str();
-}
-
-// Checks ndim and the fixed sizes (-1 = any); returns the array. `expect` is for the message.
-Array checked(const py::handle& obj, const char* name, std::initializer_list<py::ssize_t> shape, const char* expect) {
-  Array a;
-  try {
-    a = Array::ensure(obj);
-  } catch (...) {
-  }
-  if (!a) throw py::value_error(std::string("argument '") + name + "' must be a float array of shape " + expect);
-  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
-  if (ok) {
-    py::ssize_t i = 0;
-    for (py::ssize_t s : shape) {
-      if (s >= 0 && a.shape(i) != s) ok = false;
-      ++i;
-    }
-  }
-  if (!ok)
-    throw py::value_error(std::string("argument '") + name + "' must have shape " + expect + ", got " + shape_str(a));
-  const double* d = a.data();
-  for (py::ssize_t i = 0; i < a.size(); ++i)
-    if (!std::isfinite(d[i])) throw py::value_error(std::string("argument '") + name + "' contains NaN or inf");
-  return a;
-}
-
-Vec3 vec3_arg(const py::handle& obj, const char* name) {
-  Array a = checked(obj, name, {3}, "(3,)");
-  return Vec3(a.at(0), a.at(1), a.at(2));
-}
+using reenact_py::Array;
+using reenact_py::array_arg;
+using reenact_py::shape_str;
+using reenact_py::vec3_arg;
 
 Isometry3 iso_arg(const py::handle& obj, const char* name) {
-  Array a = checked(obj, name, {4, 4}, "(4, 4)");
+  Array a = array_arg(obj, name, {4, 4}, "(4, 4)");
   Eigen::Matrix4d M = Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(a.data());
   if ((M.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9)
     throw py::value_error(std::string("argument '") + name + "' must be a rigid 4x4 transform (last row 0 0 0 1)");
@@ -75,7 +41,7 @@ Isometry3 iso_arg(const py::handle& obj, const char* name) {
 }
 
 Points3 points_arg(const py::handle& obj, const char* name) {
-  Array a = checked(obj, name, {-1, 3}, "(N, 3)");
+  Array a = array_arg(obj, name, {-1, 3}, "(N, 3)");
   return Eigen::Map<const Points3>(a.data(), a.shape(0), 3);
 }
 
@@ -135,7 +101,7 @@ void check_pose_arg(const Model& m, const Pose& p, const char* name) {
 }
 
 VecX qdot_arg(const Model& m, const py::handle& obj, const char* name) {
-  Array a = checked(obj, name, {m.nv}, ("(" + std::to_string(m.nv) + ",)").c_str());
+  Array a = array_arg(obj, name, {m.nv}, ("(" + std::to_string(m.nv) + ",)").c_str());
   return Eigen::Map<const VecX>(a.data(), m.nv);
 }
 
@@ -170,12 +136,12 @@ Solid solid_from_dict(const py::dict& d) {
   }
   if (!std::isfinite(s.length)) throw py::value_error("solid 'length' must be finite");
   if (d.contains("radii_base")) {
-    Array a = checked(d["radii_base"], "radii_base", {2}, "(2,)");
+    Array a = array_arg(d["radii_base"], "radii_base", {2}, "(2,)");
     s.radii_base = Eigen::Vector2d(a.at(0), a.at(1));
   }
   s.radii_tip = s.radii_base;
   if (d.contains("radii_tip")) {
-    Array a = checked(d["radii_tip"], "radii_tip", {2}, "(2,)");
+    Array a = array_arg(d["radii_tip"], "radii_tip", {2}, "(2,)");
     s.radii_tip = Eigen::Vector2d(a.at(0), a.at(1));
   }
   if (!(s.length > 0) || (s.radii_base.array() < 0).any() || (s.radii_tip.array() < 0).any())
@@ -196,7 +162,7 @@ py::array_t<double> pose_rotations(const Pose& p) {
 }
 
 void set_pose_rotations(Pose& p, const py::handle& obj) {
-  Array a = checked(obj, "rotations", {-1, 4}, "(n, 4) wxyz");
+  Array a = array_arg(obj, "rotations", {-1, 4}, "(n, 4) wxyz");
   std::vector<Quat> q(a.shape(0));
   for (py::ssize_t k = 0; k < a.shape(0); ++k) {
     Quat v(a.at(k, 0), a.at(k, 1), a.at(k, 2), a.at(k, 3));
@@ -567,7 +533,7 @@ void wrap_body(py::module_& m) {
            "flat [tx, ty, tz, (w, x, y, z) per segment]")
       .def_static("from_array",
                   [](const py::handle& obj) {
-                    Array a = checked(obj, "array", {-1}, "(3 + 4 n,)");
+                    Array a = array_arg(obj, "array", {-1}, "(3 + 4 n,)");
                     if (a.shape(0) < 3 || (a.shape(0) - 3) % 4 != 0)
                       throw py::value_error("argument 'array' must have length 3 + 4 n, got " + std::to_string(a.shape(0)));
                     Pose p;
@@ -697,7 +663,7 @@ void wrap_body(py::module_& m) {
               const py::handle& ex, const py::handle& ey) {
              const Points3 P = points_arg(pts, "p_world");
              const Eigen::VectorXi s = segments_arg(mo, segs, P.rows(), "segments");
-             Array ax = checked(ex, "E_X", {P.rows()}, "(N,)"), ay = checked(ey, "E_Y", {P.rows()}, "(N,)");
+             Array ax = array_arg(ex, "E_X", {P.rows()}, "(N,)"), ay = array_arg(ey, "E_Y", {P.rows()}, "(N,)");
              const Data d = evaluated(mo, p);
              MatX rows(P.rows(), mo.nv);
              gradient_rows(c, mo, d, s, P, Eigen::Map<const VecX>(ax.data(), P.rows()),

@@ -11,6 +11,7 @@
 #include <optional>
 #include <sstream>
 
+#include "args.hpp"
 #include "reenact/align.hpp"
 #include "reenact/frames.hpp"
 #include "reenact/keyframe.hpp"
@@ -21,41 +22,10 @@ using namespace reenact;
 
 namespace {
 
-using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
-
-std::string shape_str(const py::array& a) {
-  std::ostringstream s;
-  s << "(";
-  for (py::ssize_t i = 0; i < a.ndim(); ++i) s << (i ? ", " : "") << a.shape(i);
-  if (a.ndim() == 1) s << ",";
-  s << ")";
-  return s.str();
-}
-
-Array array_arg(const py::handle& obj, const std::string& name, std::initializer_list<py::ssize_t> shape,
-                const char* expect) {
-  Array a;
-  try {
-    a = Array::ensure(obj);
-  } catch (...) {
-  }
-  if (!a) throw py::value_error("argument '" + name + "' must be a float array of shape " + expect);
-  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
-  py::ssize_t i = 0;
-  for (py::ssize_t s : shape) {
-    if (ok && s >= 0 && a.shape(i) != s) ok = false;
-    ++i;
-  }
-  if (!ok) throw py::value_error("argument '" + name + "' must have shape " + expect + ", got " + shape_str(a));
-  for (py::ssize_t k = 0; k < a.size(); ++k)
-    if (!std::isfinite(a.data()[k])) throw py::value_error("argument '" + name + "' contains NaN or inf");
-  return a;
-}
-
-Vec3 vec3_arg(const py::handle& obj, const std::string& name) {
-  Array a = array_arg(obj, name, {3}, "(3,)");
-  return Vec3(a.at(0), a.at(1), a.at(2));
-}
+using reenact_py::Array;
+using reenact_py::array_arg;
+using reenact_py::shape_str;
+using reenact_py::vec3_arg;
 
 int segment_arg(const Model& m, const py::handle& obj, const std::string& name) {
   if (py::isinstance<py::str>(obj)) {
