@@ -119,21 +119,20 @@ def run(args):
     monster_walk = D.retarget(walk24, None, 1.78, MONSTER_HEIGHT)
     heroine_walk = D.retarget(walk24, None, 1.78, HEROINE_HEIGHT)
     heroine_hit = D.retarget(hit24, truth["rest_joints"], None, HEROINE_HEIGHT)
+    looks = D.read_looks(S)
     job = {
         "scene": os.path.join(S, "scene.toml"),
         "blend": os.path.join(D.WORK, f"monster_and_heroine_{tag}.blend"),
         "characters": {
             "monster": {"height": MONSTER_HEIGHT, "library": os.path.join(lib, "monster.blend"),
-                        "look": {"color": [0.04, 0.14, 0.04], "bulk": 1.45, "roughness": 0.45, "noise": 0.35,
-                                 "segments": {"head": 1.15, "hand.L": 1.3, "hand.R": 1.3}},
+                        "look": looks.get("monster", {}),
                         "actions": {
                             "walk": _action(monster_walk, walk_res, "tracked from vtest.avi", ("tracked", "walk"),
                                             "the man in the black coat, vtest.avi frames 1-22", **walk_meta),
                             "fall": _action(fall, None, "keyframes (fall.keyframes.json)", ("keyframed", "fall"),
                                             "hit in the chest, sits down hard, gets up")}},
             "heroine": {"height": HEROINE_HEIGHT, "library": os.path.join(lib, "heroine.blend"),
-                        "look": {"color": [0.62, 0.08, 0.16], "bulk": 0.9, "roughness": 0.5, "noise": 0.12,
-                                 "segments": {"abdomen": 1.15, "pelvis": 1.2, "thigh.L": 1.1, "thigh.R": 1.1}},
+                        "look": looks.get("heroine", {}),
                         "actions": {
                             "walk": _action(heroine_walk, walk_res, "tracked from vtest.avi", ("tracked", "walk"),
                                             "the man in the black coat, vtest.avi frames 1-22", **walk_meta),

@@ -68,28 +68,6 @@ def _material(name, color, roughness=0.6, metallic=0.0, noise=0.0):
     return mat
 
 
-def read_looks(scene_path):
-    """The characters' looks from `looks.toml` beside the scene file ({character: look}; keys
-    there override the job's), or {} when there is none. Also returns the file's text."""
-    import tomllib
-
-    path = os.path.join(os.path.dirname(os.path.abspath(scene_path)), "looks.toml")
-    if not os.path.exists(path):
-        return {}, ""
-    with open(path, "rb") as f:
-        raw = f.read()
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: {exc}") from None
-    for name, look in data.items():
-        if not isinstance(look, dict):
-            raise ValueError(f"{path}: '{name}' must be a table ([{name}])")
-        if look.get("body", "solids") not in ("solids", "human"):
-            raise ValueError(f"{path}: [{name}] body = '{look['body']}': expected \"solids\" or \"human\"")
-    return data, raw.decode("utf-8")
-
-
 def apply_look(obj, look):
     """The character's solids made bulkier/slimmer (kept as the collision solids, so the
     interference check uses them) in its own material (the rendered body unless `dress` gives it
@@ -202,22 +180,6 @@ def keep_ranges(obj, source, fixed, ranges, blend=4):
     return new
 
 
-def _forget_frames_of_other_looks(frames_dir, looks_text):
-    """Frames rendered with other looks are stale: the CLI keys its frames on the job, and the
-    looks file is not in the job."""
-    stamp = os.path.join(frames_dir, ".looks")
-    if os.path.isdir(frames_dir):
-        old = open(stamp).read() if os.path.exists(stamp) else None
-        if old != looks_text:
-            for name in os.listdir(frames_dir):
-                if name.startswith("frame_") and name.endswith(".png"):
-                    os.remove(os.path.join(frames_dir, name))
-    os.makedirs(frames_dir, exist_ok=True)
-    with open(stamp + ".tmp", "w") as f:
-        f.write(looks_text)
-    os.replace(stamp + ".tmp", stamp)
-
-
 def run_operator(context, obj, op, **kw):
     view_layer = context.view_layer
     for o in view_layer.objects:
@@ -264,8 +226,7 @@ def run_job(job, job_path="<job>"):
     summary = compose.compose_file(job["scene"], check=False)
     scene = context.scene
     chars = {name: bpy.data.objects[name] for name in job["characters"]}
-    looks, looks_text = read_looks(job["scene"])
-    looks = {name: {**job["characters"][name]["look"], **looks.get(name, {})} for name in chars}
+    looks = {name: job["characters"][name]["look"] for name in chars}  # from looks.toml
     for name, obj in chars.items():
         apply_look(obj, looks[name])
     set_stage(scene, job.get("stage", {}))
@@ -359,7 +320,6 @@ def run_job(job, job_path="<job>"):
         scene.render.fps = max(1, int(round(scene.render.fps / r["frame_step"])))
     scene.cycles.max_bounces = 4
     scene.render.film_transparent = False
-    _forget_frames_of_other_looks(r["out"], looks_text)
     tmp = os.path.join(os.path.dirname(job["blend"]), f".demo.{os.getpid()}.tmp.blend")
     bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False)
     os.replace(tmp, job["blend"])

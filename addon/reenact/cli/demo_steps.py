@@ -638,6 +638,28 @@ def tracking_figure(shot, result, markers, out_png, picks=None, held_out=None, c
     return out_png
 
 
+def read_looks(scene_dir):
+    """The characters' looks from the scene folder's `looks.toml` ({character: look}): the robot
+    solids' colour, bulk, roughness, noise and per-segment scale, and `body = "human"` with the
+    human mesh's colours. They go into the demo's job, so a changed look re-renders the frames."""
+    import tomllib
+
+    path = os.path.join(scene_dir, "looks.toml")
+    if not os.path.exists(path):
+        raise ReenactError(f"{path}: not found (the characters' looks)")
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.loads(f.read().decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ReenactError(f"{path}: {exc}") from None
+    for name, look in data.items():
+        if not isinstance(look, dict):
+            raise ReenactError(f"{path}: '{name}' must be a table ([{name}])")
+        if look.get("body", "solids") not in ("solids", "human"):
+            raise ReenactError(f"{path}: [{name}] body = '{look['body']}': expected \"solids\" or \"human\"")
+    return data
+
+
 def contact_sheet(frames_dir, first, last, out_png, count=12, fps=SCENE_FPS):
     """A grid of `count` rendered frames, each labelled with its frame number and time."""
     import cv2
