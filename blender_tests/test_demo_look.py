@@ -115,5 +115,40 @@ class DemoHumanBody(unittest.TestCase):
         self.assertLess(float(np.abs(_world_vertices(body)[foot] - f1).max()), 1e-5)
 
 
+class GroundToFloor(unittest.TestCase):
+    """demo_blender.ground_to_floor: a crouch lifts the feet off the floor (the pelvis keyed at
+    its standing height); grounding lowers the whole character until the soles touch, on the
+    rig's sole line and then on the dressed mesh itself."""
+
+    def test_soles_touch_the_floor_in_every_frame(self):
+        from reenact.cli import demo_body, demo_blender
+        from reenact import ops_model
+        from reenact.core import trackjob
+
+        ctx = bpy.context  # (the scene of the class above: another rig stands elsewhere)
+        rig = ops_model.create_robot_armature(ctx, trackjob.standard_model(1.75), "walker", location=(5.0, 0.0, 0.0))
+        frames = list(range(1, 13))
+        for f in frames:
+            bend = 0.6 * (f - 1) / (len(frames) - 1)  # knees bend more and more, the pelvis stays up
+            for side in ("L", "R"):
+                rig.pose.bones[f"thigh.{side}"].rotation_quaternion = Quaternion(Vector((1, 0, 0)), bend)
+                rig.pose.bones[f"shin.{side}"].rotation_quaternion = Quaternion(Vector((1, 0, 0)), -2 * bend)
+                for b in (f"thigh.{side}", f"shin.{side}"):
+                    rig.pose.bones[b].keyframe_insert("rotation_quaternion", frame=f)
+        before, after = demo_blender.ground_to_floor(ctx, rig, frames,
+                                                     lambda fs: demo_blender.sole_heights(ctx, rig, fs), smooth=0)
+        self.assertLess(abs(before[0]), 0.005, before)         # standing: on the floor already
+        self.assertGreater(before[-1], 0.08, before)           # crouched: the feet in the air
+        self.assertLess(float(np.abs(after).max()), 0.005, after)
+        if not demo_body.available():
+            self.skipTest(f"{demo_body.ZAE} absent (Debian package assimp-testmodels): mesh pass not checked")
+        body = demo_blender.dress(rig, LOOK)
+        _, after_mesh = demo_blender.ground_to_floor(
+            ctx, rig, frames, lambda fs: demo_blender.mesh_sole_heights(ctx, rig, body, fs), smooth=0)
+        self.assertLess(float(np.abs(after_mesh).max()), 0.005, after_mesh)
+        ctx.scene.frame_set(frames[-1])
+        self.assertLess(abs(float(_world_vertices(body)[:, 2].min())), 0.005)
+
+
 if __name__ == "__main__":
     _harness.run()

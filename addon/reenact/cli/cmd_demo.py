@@ -11,6 +11,7 @@ Stages (each timed; the slow ones cached by their inputs, so a rerun only redoes
              monster's approach and chase, foot contact on the floor, the interference check
   render     Cycles -> PNG frames, the MP4 and a contact sheet
 """
+import hashlib
 import json
 import os
 import time
@@ -172,7 +173,9 @@ def run(args):
         frames_dir = job["render"]["out"]
         # a new composition invalidates the frames rendered from the previous one
         stamp = os.path.join(frames_dir, ".composed")
-        key = json.dumps([job, os.path.getsize(job["blend"])], sort_keys=True, default=str)
+        # the composed scene itself, not its size: a change of the composing code may keep the size
+        with open(job["blend"], "rb") as f:
+            key = json.dumps([job, hashlib.sha1(f.read()).hexdigest()], sort_keys=True, default=str)
         if os.path.exists(stamp) and open(stamp).read() != key:
             for name in os.listdir(frames_dir):
                 if name.startswith("frame_") and name.endswith(".png"):

@@ -203,6 +203,80 @@ def root_path(context, obj, frames):
     return np.array(out)
 
 
+def sole_heights(context, obj, frames):
+    """Per frame, the height of the character's lowest sole point over its floor: points on the
+    line under each foot bone at rest (heel under the ankle to the toe, on the floor, where the
+    body mesh is fitted to stand), carried by the posed foot. Bones only: cheap."""
+    from mathutils import Vector
+
+    scene = context.scene
+    soles = {}
+    for b in ("foot.L", "foot.R"):
+        bone = obj.data.bones[b]
+        heel, toe = bone.head_local.copy(), bone.tail_local.copy()
+        heel.z = toe.z = 0.0  # armature space: the floor the character stands on at rest
+        to_bone = bone.matrix_local.inverted()
+        soles[b] = [to_bone @ heel.lerp(toe, u) for u in np.linspace(0.0, 1.0, 6)]
+    base = obj.matrix_world.translation.z
+    out = []
+    for f in frames:
+        scene.frame_set(int(f))
+        out.append(min((obj.matrix_world @ (obj.pose.bones[b].matrix @ Vector(p))).z
+                       for b, pts in soles.items() for p in pts) - base)
+    return np.array(out)
+
+
+def mesh_sole_heights(context, obj, body, frames):
+    """Per frame, the lowest point of the rendered body mesh over the character's floor."""
+    scene = context.scene
+    base = float(obj.get("reenact_floor_z", obj.location.z))
+    out = []
+    for f in frames:
+        scene.frame_set(int(f))
+        ev = body.evaluated_get(context.evaluated_depsgraph_get())
+        me = ev.to_mesh()
+        co = np.empty(len(me.vertices) * 3)
+        me.vertices.foreach_get("co", co)
+        ev.to_mesh_clear()
+        M = np.asarray(body.matrix_world)
+        out.append(float((co.reshape(-1, 3) @ M[2, :3] + M[2, 3]).min()) - base)
+    return np.array(out)
+
+
+def ground_to_floor(context, obj, frames, heights, smooth=2, max_shift=0.3):
+    """Lift or lower the character per frame so its lowest sole touches the floor: in every beat
+    of this story (walk, stand, hit, fall on the behind with the feet down, chase) one foot is
+    on the ground. The tracked and retargeted walks put the soles a few cm off the floor (the
+    robot rig's ankles are what the foot fix places). `heights(frames)` measures the lowest
+    sole per frame (rig: sole_heights; dressed body: mesh_sole_heights). The shift animates the
+    armature object's z on top of its placement and any earlier shift, smoothed over +-`smooth`
+    samples, at most `max_shift` m; between sampled frames it is linear. Returns (before, after)."""
+    frames = [int(f) for f in frames]
+    act = obj.animation_data.action
+    if "reenact_floor_z" not in obj:
+        obj["reenact_floor_z"] = float(obj.location.z)  # the placement: the floor under the character
+    old = next((fc for fc in act.fcurves if fc.data_path == "location" and fc.array_index == 2), None)
+    z_old = np.array([old.evaluate(f) for f in frames]) if old else np.full(len(frames), obj["reenact_floor_z"])
+    h = heights(frames)
+    k = np.ones(2 * smooth + 1) / (2 * smooth + 1)
+    shift = np.clip(-np.convolve(np.pad(h, smooth, mode="edge"), k, mode="valid"), -max_shift, max_shift)
+    if old:
+        act.fcurves.remove(old)
+    fc = act.fcurves.new("location", index=2, action_group="Object Transforms")
+    fc.keyframe_points.add(len(frames))
+    fc.keyframe_points.foreach_set("co", np.column_stack([np.asarray(frames, float), z_old + shift]).ravel().tolist())
+    for kp in fc.keyframe_points:
+        kp.interpolation = 'LINEAR'
+    fc.update()
+    return h, heights(frames)
+
+
+def _ground_line(name, what, before, after):
+    return (f"ground {name} ({what}): lowest sole {np.median(before) * 100:+.1f} cm median "
+            f"({before.min() * 100:+.1f}..{before.max() * 100:+.1f}) -> {np.median(after) * 100:+.1f} cm "
+            f"({after.min() * 100:+.1f}..{after.max() * 100:+.1f})")
+
+
 def main():
     argv = sys.argv[sys.argv.index("--") + 1:]
     job_path = argv[0]
@@ -275,6 +349,13 @@ def run_job(job, job_path="<job>"):
             line += f", foot slide max {s[0]:.1f} cm -> {s[1]:.2f} cm"
         report["modifications"].append(line)
         _say(line)
+    # soles on the floor in every frame, measured on the rig (the bodies are not dressed yet:
+    # the interference check below sees the grounded motion); refined on the meshes later
+    for name, obj in chars.items():
+        line = _ground_line(name, "rig", *ground_to_floor(context, obj, frames,
+                                                           lambda fs, o=obj: sole_heights(context, o, fs)))
+        report["modifications"].append(line)
+        _say(line)
     # where the actors are relative to each other: the story's beats, measured
     names = list(chars)
     if len(names) == 2:
@@ -306,9 +387,21 @@ def run_job(job, job_path="<job>"):
         _say(f"interference: {line}")
     t["interference"] = time.monotonic() - t0
     t0 = time.monotonic()
+    from reenact import ops_model
+
     for name, obj in chars.items():
-        if dress(obj, looks[name]) is not None:
+        body = dress(obj, looks[name])
+        if body is not None:
             _say(f"{name}: human body (MakeHuman mesh fitted and skinned to the rig; solids hidden in render)")
+        else:
+            body = bpy.data.objects.get(obj.name + ops_model.SOLIDS_SUFFIX)
+        if body is not None:
+            # the rendered surface itself on the floor: the rig's sole line misses the mesh's
+            # toes and heels by a few cm (sampled every 2nd frame: ~20 ms a mesh evaluation)
+            line = _ground_line(name, "mesh", *ground_to_floor(context, obj, frames[::2],
+                                                                lambda fs, o=obj, b=body: mesh_sole_heights(context, o, b, fs)))
+            report["modifications"].append(line)
+            _say(line)
     t["bodies"] = time.monotonic() - t0
     r = job["render"]
     compose.apply_render_settings(scene, resolution=r["resolution"], samples=r["samples"], output=r["out"])
