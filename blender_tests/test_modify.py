@@ -297,5 +297,34 @@ class Modify(unittest.TestCase):
             self.assertIn("no active action", str(ctx.exception))
 
 
+class MoveToFloorRobot(unittest.TestCase):
+    """Move to Floor on a robot model puts the SOLES on the floor: the robot rig has no toe
+    joint, and its ankles stand a foot's height over the sole."""
+
+    def test_soles_not_ankles_on_the_floor(self):
+        from reenact import ops_model, ops_modify
+        from reenact.core import trackjob
+
+        rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "robot_walker")
+        for o in bpy.context.scene.objects:
+            o.select_set(False)
+        rig.select_set(True)
+        bpy.context.view_layer.objects.active = rig
+        for f in (1, 30):  # standing still: both feet planted the whole time
+            for pb in rig.pose.bones:
+                pb.rotation_quaternion = (1, 0, 0, 0)
+                pb.keyframe_insert("rotation_quaternion", frame=f)
+        motion = ops_modify.motion_from_action(rig, rig.animation_data.action)
+        offset = ops_modify.sole_offset(rig, motion)
+        ankle_rest = rig.data.bones["foot.L"].head_local.z
+        self.assertGreater(offset, 0.04)                  # the ankle is well above the sole...
+        self.assertLess(abs(offset - ankle_rest), 0.02)   # ...by about its rest height
+        self.assertEqual(bpy.ops.reenact.fix_foot_contact(use_floor=True, floor_height=-0.2,
+                                                          use_scene_constraints=False), {'FINISHED'})
+        bpy.context.scene.frame_set(15)
+        ankle = (rig.matrix_world @ rig.pose.bones["foot.L"].head).z
+        self.assertAlmostEqual(ankle, -0.2 + offset, delta=0.005)
+
+
 if __name__ == "__main__":
     _harness.run()

@@ -451,13 +451,39 @@ def _constraint_phases(arm, motion):
     return phases, None
 
 
+def sole_offset(arm, motion):
+    """How high the joint the floor is found by (the toe, or the ankle on a rig without toes)
+    stands over its sole at rest, in armature space: Move to Floor puts the soles on the floor,
+    not the joints. A robot model (or a rig mapped to one) has foot solids to tell; another rig
+    is taken to have its toe joints on the sole (0)."""
+    from . import ops_model
+    from .core.motion import find_legs
+
+    try:
+        desc = ops_model.model_description(arm)
+    except ops_model.RigError:
+        return 0.0
+    seg_of_bone = {s["bone"]: s for s in desc["segments"] if s.get("bone")}
+    offsets = []
+    for leg in find_legs(motion.skeleton):
+        name = motion.skeleton.names[leg.toe if leg.toe >= 0 else leg.foot]
+        s = seg_of_bone.get(name)
+        if s is None:
+            return 0.0
+        rest = np.asarray(s["world_from_segment_rest"], float)
+        sole = rest[:3, :3] @ np.asarray(ops_model.contact_point(arm, s["name"])) + rest[:3, 3]
+        offsets.append(arm.data.bones[name].head_local.z - sole[2])
+    return max(0.0, float(min(offsets)))
+
+
 class REENACT_OT_fix_foot_contact(_Modify, bpy.types.Operator):
     """Hold planted feet on the floor (Kovar et al. 2002): contacts from foot height and speed, analytic two-bone leg IK, corrections blended, hips lowered where a leg would over-stretch"""
     bl_idname = "reenact.fix_foot_contact"
     bl_label = "Fix Foot Contact"
 
     use_floor: BoolProperty(name="Move to Floor", default=False,
-                            description="Put the feet on a floor at Floor Height (else the tracked floor)")
+                            description="Put the soles on a floor at Floor Height (else the feet stay on the "
+                                        "tracked floor)")
     floor_height: FloatProperty(name="Floor Height", default=0.0, unit='LENGTH')
     height_tol: FloatProperty(name="Height Tolerance", default=0.03, min=0.0, unit='LENGTH',
                               description="A foot within this of its contact height may be planted")
@@ -489,6 +515,7 @@ class REENACT_OT_fix_foot_contact(_Modify, bpy.types.Operator):
             # the world floor z = h in armature space (a moved and scaled rig; turns about Z only)
             inv = np.linalg.inv(np.array(arm.matrix_world))
             floor = float(inv[2, :3] @ np.array([*arm.matrix_world.translation[:2], self.floor_height]) + inv[2, 3])
+            floor += sole_offset(arm, motion)  # the joint stands that high when its sole is down
         out, _ = fix_foot_contact(motion, phases, floor_height=floor, blend=self.blend or None,
                                   max_stretch=self.max_stretch)
         before, after = measures(motion, phases), measures(out, phases)

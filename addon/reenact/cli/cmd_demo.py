@@ -147,8 +147,8 @@ def run(args):
         "modify": [
             {"op": "chase", "character": "monster", "target": "heroine", "frames": [1, 126], "k": 1.0},
             {"op": "chase", "character": "monster", "target": "heroine", "frames": [189, 300], "k": 1.0},
-            {"op": "feet", "character": "monster", "keep": [[132, 188]]},
-            {"op": "feet", "character": "heroine", "ankle_floor": 0.08 * HEROINE_HEIGHT / 1.75},
+            {"op": "feet", "character": "monster", "floor": 0.0, "keep": [[132, 188]]},
+            {"op": "feet", "character": "heroine", "floor": 0.0},
         ],
         "stage": {"sky": [0.55, 0.63, 0.75], "sky_strength": 0.45, "floor": [0.26, 0.26, 0.24]},
         "render": dict(settings, out=os.path.join(D.WORK, f"frames_{tag}")),

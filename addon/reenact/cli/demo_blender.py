@@ -322,21 +322,14 @@ def run_job(job, job_path="<job>"):
             run_operator(context, obj, bpy.ops.reenact.potential_field, mode='AVOID',
                          frame_start=m["frames"][0], frame_end=m["frames"][1], strength=m.get("k", 1.0),
                          radius=m.get("radius", 0.35))
-        elif m["op"] == "feet" and m.get("keep"):
-            source = obj.animation_data.action
-            run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=False,
-                         use_scene_constraints=False)
-            keep_ranges(obj, source, obj.animation_data.action, m["keep"], m.get("blend", 4))
         elif m["op"] == "feet":
-            # contacts detected from foot height and speed. The robot rig has no toe joint, so
-            # "Move to Floor" puts the ANKLES at floor_height: given the ankle's height over a flat
-            # sole (`ankle_floor`), the soles land on z = 0; without it the floor stays as tracked.
-            if "ankle_floor" in m:
-                run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=True,
-                             floor_height=float(m["ankle_floor"]), use_scene_constraints=False)
-            else:
-                run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor=False,
-                             use_scene_constraints=False)
+            # contacts detected from foot height and speed; with "floor" the soles are moved
+            # onto that floor (world height), else the feet stay on the tracked floor
+            source = obj.animation_data.action
+            run_operator(context, obj, bpy.ops.reenact.fix_foot_contact, use_floor="floor" in m,
+                         floor_height=float(m.get("floor", 0.0)), use_scene_constraints=False)
+            if m.get("keep"):  # frame ranges kept as they were (a keyframed fall), blended in
+                keep_ranges(obj, source, obj.animation_data.action, m["keep"], m.get("blend", 4))
         else:
             raise ValueError(f"{job_path}: modify: unknown op '{m['op']}'")
         after = root_path(context, obj, frames)
