@@ -190,6 +190,9 @@ def _shoot_top():
 
 
 def _shoot():
+    from reenact import overlay
+
+    STATE["overlay_draws"] = overlay.draws  # the camera view drew the actor's floor contact
     try:
         os.makedirs(os.path.dirname(SHOT), exist_ok=True)
         area = STATE["clip_area"]
@@ -224,6 +227,9 @@ class ClipEditorScreenshot(unittest.TestCase):
         self.assertIn("cancelled", STATE.get("cancel_status", ""))
         self.assertEqual(STATE.get("action_after_cancel"), STATE.get("action_before"))
         self.assertEqual(STATE.get("actions_after_cancel"), STATE.get("actions_before"))
+
+    def test_constraint_overlay_drawn(self):
+        self.assertGreater(STATE.get("overlay_draws", 0), 0, "the scene constraints were never drawn")
 
     def test_screenshot_saved(self):
         self.assertNotIn("error", STATE, STATE.get("error"))

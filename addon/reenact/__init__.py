@@ -25,6 +25,7 @@ _MODULE_NAMES = (
     "ops_library",
     "ops_schedule",
     "ops_modify",
+    "overlay",
     "ui",
 )
 

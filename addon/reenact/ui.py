@@ -163,6 +163,7 @@ class _ConstraintPanel(_WorkflowPanel):
         a = obj.reenact
         row = layout.row()
         row.template_list("REENACT_UL_constraints", "", a, "constraints", a, "constraint_index", rows=3)
+        layout.prop(context.scene, "reenact_show_constraints")
         col = row.column(align=True)
         col.operator_menu_enum("reenact.add_scene_constraint", "kind", text="", icon='ADD')
         col.operator("reenact.remove_scene_constraint", text="", icon='REMOVE')
