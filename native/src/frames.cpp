@@ -155,6 +155,12 @@ Clip::Clip(const std::string& path, const ClipOptions& options)
 
 Clip::~Clip() = default;
 
+std::size_t pyramid_bytes(const FramePyramid& p) {
+  std::size_t n = 0;
+  for (const ImageLevel& l : p.levels) n += l.data.total() * l.data.elemSize();
+  return n;
+}
+
 void Clip::reserve(std::size_t n) { options_.cache_frames = std::max(options_.cache_frames, n); }
 
 cv::Mat Clip::decode(int index) {
@@ -238,8 +244,10 @@ std::shared_ptr<const FramePyramid> Clip::frame(int index) {
   pyr->frame = index;
   lru_.push_front(index);
   cache_[index] = {pyr, lru_.begin()};
-  while (cache_.size() > options_.cache_frames) {
+  bytes_ += pyramid_bytes(*pyr);
+  while (cache_.size() > options_.cache_frames || (bytes_ > options_.cache_bytes && cache_.size() > 2)) {
     auto old = cache_.find(lru_.back());
+    bytes_ -= std::min(bytes_, pyramid_bytes(*old->second.first));
     // An evicted pyramid nobody holds any more lends its buffers to the next frame.
     if (old->second.first.use_count() == 1 && spare_.size() < 2)
       spare_.push_back(std::const_pointer_cast<FramePyramid>(old->second.first));

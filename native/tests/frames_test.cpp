@@ -118,6 +118,29 @@ TEST(frames, cache_is_bounded_and_reuses_decoded_frames) {
   EXPECT_EQ(brightest_column(*clip.frame(0)), 20);
 }
 
+TEST(frames, cache_is_bounded_in_bytes_too) {
+  const std::string dir = temp_dir("frames_bytes");
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < 8; ++i) frames.push_back(pattern_frame(i));
+  ClipOptions opt;
+  const std::string path = reenact_test::write_sequence(dir, frames);
+  Clip probe(path, opt);
+  const std::size_t one = pyramid_bytes(*probe.frame(0));
+  opt.cache_bytes = 3 * one + one / 2;  // room for three pyramids, though 48 frames are allowed
+  Clip clip(path, opt);
+  clip.reserve(8);                      // an interval asks for all of them: memory wins
+  for (int i = 0; i < 8; ++i) clip.frame(i);
+  EXPECT_LE(clip.cached_bytes(), opt.cache_bytes);
+  EXPECT_EQ(clip.cached_bytes(), 3 * one);
+  clip.frame(0);                        // evicted: decoded again, correctly
+  EXPECT_EQ(clip.decoded(), 9u);
+  EXPECT_EQ(brightest_column(*clip.frame(0)), 20);
+  opt.cache_bytes = 1;                  // never below two frames (a pair term needs both)
+  Clip tiny(path, opt);
+  for (int i = 0; i < 3; ++i) tiny.frame(i);
+  EXPECT_EQ(tiny.cached_bytes(), 2 * one);
+}
+
 TEST(frames, errors_name_the_file_and_frame) {
   const std::string dir = temp_dir("frames_err");
   try {

@@ -44,6 +44,9 @@ struct FramePyramid {
   std::vector<ImageLevel> levels;  // levels[0] is full resolution
 };
 
+// Memory held by a pyramid's levels.
+std::size_t pyramid_bytes(const FramePyramid& p);
+
 // Builds the pyramid of one grey float image (CV_32F, values ~[0, 1]).
 FramePyramid build_pyramid(const cv::Mat& grey, int levels, double blur_sigma = 0.8);
 // The same into `out`, reusing its buffers when the sizes match (no allocation per frame).
@@ -54,6 +57,10 @@ struct ClipOptions {
   double scale = 1.0;        // output pixels per source pixel after cropping
   int levels = 4;            // pyramid levels
   std::size_t cache_frames = 48;  // decoded pyramids kept (LRU); bounds memory on long clips
+  // ...and at most this many bytes of them (a 4K pyramid is ~130 MB: 48 of them would not fit
+  // next to Blender). Beyond it the oldest go even below cache_frames / reserve(), down to 2:
+  // an interval solve then decodes some frames again instead of running out of memory.
+  std::size_t cache_bytes = std::size_t(2) << 30;
   double blur_sigma = 1.0;   // pre-smoothing of level 0 (image noise, film grain)
   // OpenCV's own thread pool on these small images costs more than it gives (and spins on a
   // busy machine); the tracker is one thread. Sets cv::setNumThreads(1) process-wide when true.
@@ -94,6 +101,7 @@ class Clip {
 
   // Counters for benchmarks: frames decoded from the file, cache hits.
   std::size_t decoded() const { return decoded_; }
+  std::size_t cached_bytes() const { return bytes_; }  // pyramids held in the cache now
   std::size_t hits() const { return hits_; }
 
  private:
@@ -111,7 +119,7 @@ class Clip {
   std::list<int> lru_;  // most recent first
   std::unordered_map<int, std::pair<std::shared_ptr<const FramePyramid>, std::list<int>::iterator>>
       cache_;
-  std::size_t decoded_ = 0, hits_ = 0;
+  std::size_t decoded_ = 0, hits_ = 0, bytes_ = 0;
   // Reused buffers: the decoder's frame, its grey conversions, and evicted pyramids.
   cv::Mat src_, grey8_, grey_;
   std::vector<std::shared_ptr<FramePyramid>> spare_;
