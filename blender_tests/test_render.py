@@ -64,6 +64,21 @@ class Render(unittest.TestCase):
         self.assertEqual(os.path.getmtime(os.path.join(out, "frame_0040.png")), mtime)
         self.assertEqual(_mp4_frames(os.path.join(out, "scene.mp4"))[0], 3)
 
+    def test_a_failed_frame_leaves_no_hidden_file(self):
+        # in process: Blender "writes" a frame that is not a complete PNG (a full disk)
+        from reenact.cli import blender_scene
+
+        out = os.path.join(OUT, "failed")
+        real = blender_scene._png_complete
+        blender_scene._png_complete = lambda path: False
+        try:
+            with self.assertRaises(RuntimeError) as ctx:
+                blender_scene.render(os.path.join(SAMPLE, "scene.toml"), out, 40, 40, 1, 32, 24)
+        finally:
+            blender_scene._png_complete = real
+        self.assertIn("frame 40", str(ctx.exception))
+        self.assertEqual(sorted(os.listdir(out)), [], "a half-written frame was left behind")
+
     def test_compose_then_render_blend_and_settings(self):
         blend = os.path.join(OUT, "two_walkers.blend")
         rc, _, err = _harness.reenact_cli("compose", os.path.join(SAMPLE, "scene.toml"), "--out", blend)

@@ -91,10 +91,14 @@ def render(source, out_dir, a, b, samples, width, height):
         tmp = os.path.join(out_dir, f".frame_{frame:04d}.{os.getpid()}.png")
         scene.render.filepath = tmp
         scene.render.use_file_extension = False
-        bpy.ops.render.render(write_still=True)
-        if not _png_complete(tmp):
-            raise RuntimeError(f"frame {frame}: Blender wrote no image to {tmp}")
-        os.replace(tmp, final)
+        try:
+            bpy.ops.render.render(write_still=True)
+            if not _png_complete(tmp):
+                raise RuntimeError(f"frame {frame}: Blender wrote no complete image to {out_dir} (disk full?)")
+            os.replace(tmp, final)
+        finally:  # a failed or interrupted frame leaves no hidden half-written file behind
+            if os.path.exists(tmp):
+                os.remove(tmp)
         done.append(frame)
         times.append(time.monotonic() - t0)
         left = sum(times) / len(times) * (total - i - 1)
@@ -126,4 +130,5 @@ def main():
     sys.exit(0 if result["ok"] else 2)
 
 
-main()
+if __name__ == "__main__":  # run by `blender --python`; importable for tests
+    main()
