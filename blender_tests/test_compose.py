@@ -169,7 +169,13 @@ class RigFromBlend(unittest.TestCase):
         body = bpy.data.objects.new("Puppet body", bpy.data.meshes.new("body"))
         bpy.context.scene.collection.objects.link(body)
         body.parent = rig
-        bpy.data.libraries.write(os.path.join(d, "rigs.blend"), {rig, body}, fake_user=True)
+        # skinned by an Armature modifier only (not a child): comes along; a stray prop does not
+        skin = bpy.data.objects.new("Puppet skin", bpy.data.meshes.new("skin"))
+        bpy.context.scene.collection.objects.link(skin)
+        skin.modifiers.new("Armature", 'ARMATURE').object = rig
+        stray = bpy.data.objects.new("Lamp post", bpy.data.meshes.new("post"))
+        bpy.context.scene.collection.objects.link(stray)
+        bpy.data.libraries.write(os.path.join(d, "rigs.blend"), {rig, body, skin, stray}, fake_user=True)
         acts = C.make_actions()
         from reenact import library
         for a in acts.values():
@@ -185,6 +191,10 @@ class RigFromBlend(unittest.TestCase):
         obj = bpy.data.objects["puppet"]
         self.assertEqual(obj.type, 'ARMATURE')
         self.assertEqual([c.name for c in obj.children], ["Puppet body"])
+        scene_objects = {o.name for o in bpy.context.scene.objects}
+        self.assertIn("Puppet skin", scene_objects)
+        self.assertNotIn("Lamp post", scene_objects)
+        self.assertNotIn("Lamp post", {o.name for o in bpy.data.objects})
         self.assertEqual(tuple(obj.location), (1.0, 2.0, 0.0))
         end = C.root_world(obj, 45)
         self.assertAlmostEqual(end.y, 2.0 - 1.0, delta=0.02)  # 1 m of walk along -Y

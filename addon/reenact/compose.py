@@ -206,7 +206,10 @@ def _character(context, scene, ch):
             raise ValueError(f"{path}: object '{name}' could not be loaded for character '{ch.name}'")
         if obj.type != 'ARMATURE':
             raise ValueError(f"{path}: object '{name}' is a {obj.type.lower()}, not an armature")
+        # the rig, its children, and meshes it deforms through an Armature modifier without
+        # being their parent (a common skinning setup); the rest of the file is not wanted
         keep = {obj} | set(obj.children_recursive)
+        keep |= {o for o in loaded if any(m.type == 'ARMATURE' and m.object is obj for m in getattr(o, "modifiers", ()))}
         for o in loaded:
             if o in keep:
                 scene.collection.objects.link(o)
