@@ -589,7 +589,7 @@ def shot_from_scene(context, obj, frame_range=None):
             "constraints": constraints_for_shot(obj, clip),
             "settings": {"mode": a.mode, "pyramid_levels": a.pyramid_levels,
                          "points_per_pixel": a.points_per_pixel, "iterations": a.iterations,
-                         "interval_start": a.interval_start}}
+                         "interval_start": a.interval_start, "silhouette": a.silhouette}}
     return shotfmt.validate(shot, f"armature '{obj.name}'")
 
 

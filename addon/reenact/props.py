@@ -66,6 +66,10 @@ class REENACT_PG_actor(bpy.types.PropertyGroup):
     pyramid_levels: IntProperty(name="Pyramid Levels", default=3, min=1, max=6)
     points_per_pixel: FloatProperty(name="Point Density", default=0.05, min=0.001, max=1.0)
     iterations: IntProperty(name="Iterations", default=4, min=1, max=50)
+    silhouette: BoolProperty(name="Silhouette (Static Camera)", default=False,
+                             description="Also fit the model's outline to what stands in front of the clean plate "
+                                         "(the median of 60 frames over the clip): for a fixed camera and an actor "
+                                         "whose clothes follow the body; not for a long coat or a moving camera")
     interval_start: EnumProperty(name="Start Intervals", items=[
         ('TRACK', "Track", "Each keyframe interval starts from frame-to-frame tracking from both of its keyframes"),
         ('INTERPOLATE', "Interpolate", "Each keyframe interval starts from the keyframes' interpolation: for low "

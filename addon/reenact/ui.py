@@ -200,6 +200,7 @@ class _TrackPanel(_WorkflowPanel):
         col.prop(a, "iterations")
         col.prop(a, "points_per_pixel")
         col.prop(a, "interval_start")
+        col.prop(a, "silhouette")
         col.prop(a, "on_cancel")
         if state.running:
             layout.prop(state, "progress", text="Tracking", slider=True)

@@ -276,3 +276,24 @@ def test_settings_out_of_range_are_refused_by_name(scene, key, value):
     model, cam, pattern, truth = scene
     with pytest.raises(ValueError, match=key):
         N.track(model, N.Clip(pattern), cam, {0: truth[0]}, settings={key: value}, last_frame=3)
+
+
+def test_foreground_clip_and_silhouette_argument(scene, tmp_path):
+    model, cam, pattern, truth = scene
+    fg = N.Clip(pattern, foreground=True, plate_frames=10)
+    plate = fg.plate()
+    assert plate.shape == (H, W) and plate.dtype == np.float32
+    g = fg.grey(0)
+    assert 0.0 <= g.min() and g.max() <= 1.0
+    with pytest.raises(ValueError, match="foreground=True"):
+        N.Clip(pattern).plate()
+    with pytest.raises(ValueError, match="plate_frames"):
+        N.Clip(pattern, foreground=True, plate_frames=2)
+    keys = {0: truth[0], 9: truth[9]}
+    r = N.track(model, N.Clip(pattern), cam, keys, settings=SETTINGS, silhouette=fg)
+    assert r["status"] == "ok", r["error"]
+    with pytest.raises(ValueError, match="foreground mode"):
+        N.track(model, N.Clip(pattern), cam, keys, settings=SETTINGS, silhouette=N.Clip(pattern))
+    small = N.Clip(pattern, scale=0.5, foreground=True, plate_frames=10)
+    with pytest.raises(ValueError, match="must match the clip"):
+        N.track(model, N.Clip(pattern), cam, keys, settings=SETTINGS, silhouette=small)

@@ -146,6 +146,8 @@ TrackSettings settings_arg(const py::handle& obj) {
     else if (k == "keyframe_weight") s.keyframe_weight = num();
     else if (k == "paper_lambda") s.paper_lambda = num();
     else if (k == "joint_track_weight") s.joint_track_weight = num();
+    else if (k == "silhouette_weight") s.silhouette_weight = num();
+    else if (k == "silhouette_points") s.silhouette_points = int(num());
     else if (k == "joint_track_sigma") s.joint_track_sigma = num();
     else if (k == "divergence_factor") s.divergence_factor = num();
     else if (k == "max_root_step") s.max_root_step = num();
@@ -185,6 +187,8 @@ py::dict settings_dict(const TrackSettings& s) {
   d["keyframe_weight"] = s.keyframe_weight;
   d["paper_lambda"] = s.paper_lambda;
   d["joint_track_weight"] = s.joint_track_weight;
+  d["silhouette_weight"] = s.silhouette_weight;
+  d["silhouette_points"] = s.silhouette_points;
   d["joint_track_sigma"] = s.joint_track_sigma;
   d["divergence_factor"] = s.divergence_factor;
   d["max_root_step"] = s.max_root_step;
@@ -278,9 +282,12 @@ JointTrack2D joint_track_arg(const Model& m, const py::handle& obj, std::size_t 
   return t;
 }
 
-ClipOptions clip_options(const py::handle& crop, double scale, int levels, int cache_frames, bool normalize) {
+ClipOptions clip_options(const py::handle& crop, double scale, int levels, int cache_frames, bool normalize,
+                         bool foreground = false, int plate_frames = 60) {
   ClipOptions o;
   o.normalize = normalize;
+  o.foreground = foreground;
+  o.plate_frames = plate_frames;
   if (!crop.is_none()) {
     const std::vector<int> c = crop.cast<std::vector<int>>();
     if (c.size() != 4) throw py::value_error("argument 'crop' must be (x, y, width, height)");
@@ -313,11 +320,21 @@ void wrap_track(py::module_& m) {
                    "decoded once and kept in a bounded cache. `path`: video file, image-sequence pattern "
                    "('img_%04d.png') or the first file of a numbered sequence.")
       .def(py::init([](const std::string& path, const py::object& crop, double scale, int levels, int cache_frames,
-                       bool normalize) {
-             return new Clip(path, clip_options(crop, scale, levels, cache_frames, normalize));
+                       bool normalize, bool foreground, int plate_frames) {
+             if (foreground && plate_frames < 3) throw py::value_error("argument 'plate_frames' must be >= 3");
+             const ClipOptions o = clip_options(crop, scale, levels, cache_frames, normalize, foreground, plate_frames);
+             py::gil_scoped_release release;  // a clean plate decodes plate_frames frames
+             return new Clip(path, o);
            }),
            py::arg("path"), py::arg("crop") = py::none(), py::arg("scale") = 1.0, py::arg("levels") = 4,
-           py::arg("cache_frames") = 48, py::arg("normalize") = true)
+           py::arg("cache_frames") = 48, py::arg("normalize") = true, py::arg("foreground") = false,
+           py::arg("plate_frames") = 60,
+           "foreground=True (a static camera): frames are the probability of showing something in front of the "
+           "clean plate, the per-pixel median of plate_frames frames spread over the clip; for track(silhouette=...)")
+      .def("plate", [](const Clip& c) {
+             if (c.plate().empty()) throw py::value_error("the clip was not opened with foreground=True");
+             return mat_to_numpy(c.plate());
+           }, "the clean plate (grey float, output size) of a foreground clip")
       .def_property_readonly("path", &Clip::path)
       .def_property_readonly("frame_count", &Clip::frame_count)
       .def_property_readonly("width", &Clip::width)
@@ -348,10 +365,14 @@ void wrap_track(py::module_& m) {
   m.def("track",
         [](const Model& model, Clip& clip, const py::object& cameras, const py::dict& keyframes,
            const py::object& scene_constraints, const py::object& joint_tracks, const py::object& settings,
-           int first_frame, int last_frame, const py::object& progress) {
+           int first_frame, int last_frame, const py::object& progress, const py::object& silhouette) {
           TrackInput in;
           in.model = &model;
           in.clip = &clip;
+          if (!silhouette.is_none()) {
+            if (!py::isinstance<Clip>(silhouette)) throw py::value_error("argument 'silhouette' must be a Clip");
+            in.silhouette = &silhouette.cast<Clip&>();
+          }
           in.cameras = cameras_arg(cameras);
           for (auto kv : keyframes) {
             const int f = kv.first.cast<int>();
@@ -414,7 +435,7 @@ void wrap_track(py::module_& m) {
         py::arg("model"), py::arg("clip"), py::arg("cameras"), py::arg("keyframes"),
         py::arg("scene_constraints") = py::none(), py::arg("joint_tracks") = py::none(),
         py::arg("settings") = py::none(), py::arg("first_frame") = -1, py::arg("last_frame") = -1,
-        py::arg("progress") = py::none(),
+        py::arg("progress") = py::none(), py::arg("silhouette") = py::none(),
         "Track the model through the clip. See /work/notes/API.md (tracker) for the arguments and the "
         "returned dict {first_frame, poses (F, 3+4n), solved, residual, confidence, points, frames_done, "
         "status, error, warnings}.");

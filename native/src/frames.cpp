@@ -151,6 +151,38 @@ Clip::Clip(const std::string& path, const ClipOptions& options)
   width_ = std::max(1, static_cast<int>(std::lround(out_w)));
   height_ = std::max(1, static_cast<int>(std::lround(out_h)));
   options_.cache_frames = std::max<std::size_t>(options_.cache_frames, 2);
+  if (options_.foreground) {
+    if (options_.plate_frames < 3) throw std::invalid_argument(path + ": plate_frames must be >= 3");
+    if (!(options_.foreground_low >= 0.0) || !(options_.foreground_high > options_.foreground_low))
+      throw std::invalid_argument(path + ": foreground thresholds must satisfy 0 <= low < high");
+    build_plate();
+  }
+}
+
+void Clip::build_plate() {
+  const int n = std::min(options_.plate_frames, frame_count_);
+  if (n < 3)
+    throw std::runtime_error(path_ + ": a clean plate needs 3 frames at least (the clip has " +
+                             std::to_string(frame_count_) + ")");
+  std::vector<cv::Mat> stack;
+  stack.reserve(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) {  // in order: the decoder grabs forward instead of seeking
+    const int index = int(std::lround(double(k) * (frame_count_ - 1) / (n - 1)));
+    cv::Mat g8;
+    decode_grey(index, false).convertTo(g8, CV_8U, 255.0);
+    stack.push_back(g8);
+  }
+  // per-pixel median: someone walking through covers a pixel in few of the frames
+  plate_.create(height_, width_, CV_32F);
+  std::vector<unsigned char> v(static_cast<std::size_t>(n));
+  for (int y = 0; y < height_; ++y) {
+    float* out = plate_.ptr<float>(y);
+    for (int x = 0; x < width_; ++x) {
+      for (int k = 0; k < n; ++k) v[static_cast<std::size_t>(k)] = stack[static_cast<std::size_t>(k)].ptr<unsigned char>(y)[x];
+      std::nth_element(v.begin(), v.begin() + n / 2, v.end());
+      out[x] = v[static_cast<std::size_t>(n / 2)] / 255.0f;
+    }
+  }
 }
 
 Clip::~Clip() = default;
@@ -164,6 +196,20 @@ std::size_t pyramid_bytes(const FramePyramid& p) {
 void Clip::reserve(std::size_t n) { options_.cache_frames = std::max(options_.cache_frames, n); }
 
 cv::Mat Clip::decode(int index) {
+  if (!options_.foreground) return decode_grey(index, options_.normalize);
+  cv::Mat d;
+  cv::absdiff(decode_grey(index, false), plate_, d);
+  const double sigma = std::max(1.0, 1.5 * options_.scale);  // ~1.5 source pixels
+  cv::GaussianBlur(d, d, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
+  const double lo = options_.foreground_low, hi = options_.foreground_high;
+  d.convertTo(d, CV_32F, 1.0 / (hi - lo), -lo / (hi - lo));
+  d = cv::max(d, 0.0);
+  d = cv::min(d, 1.0);
+  cv::GaussianBlur(d, d, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
+  return d;
+}
+
+cv::Mat Clip::decode_grey(int index, bool normalize) {
   if (index < 0 || index >= frame_count_)
     throw std::out_of_range(path_ + ": frame " + std::to_string(index) + " is past the end (clip has " +
                             std::to_string(frame_count_) + " frames)");
@@ -205,7 +251,7 @@ cv::Mat Clip::decode(int index) {
     grey8 = src;
   const double range = grey8.depth() == CV_16U ? 65535.0 : (grey8.depth() == CV_8U ? 255.0 : 1.0);
   cv::Mat cropped = grey8(options_.crop);
-  if (options_.normalize) {
+  if (normalize) {
     cv::Scalar mean, stddev;
     cv::meanStdDev(cropped, mean, stddev);
     const double sd = std::max(stddev[0], 1e-6 * range);

@@ -218,6 +218,60 @@ struct AnchorTerm {
   }
 };
 
+// The model's outline against the foreground's: r_i = M_t(pi_t(p_i(Q_t))) - 1/2 for points on
+// the outline of the body's projection (M the foreground probability), so each outline point
+// is drawn onto the 0.5 level of M from whichever side it is (a two-sided silhouette term: a
+// one-sided "stay on the foreground" pulls limbs in over the torso). Rows for Q_t only; the
+// outline is taken once per level.
+struct OutlineTerm {
+  std::vector<int> seg;
+  std::vector<Vec3> p_seg;
+  bool have = false;
+  Eigen::VectorXi sg;
+  Points3 pw;
+  VecX ex, ey, r;
+  MatX A;
+
+  void update(const Model& model, PointSampler& sampler, const Data& d, const Camera& cam_full, int max_points) {
+    seg.clear();
+    p_seg.clear();
+    for (const VisiblePoint& v : sampler.contour(model, d, cam_full, max_points)) {
+      seg.push_back(v.segment);
+      p_seg.push_back(v.p_segment);
+    }
+    have = true;
+  }
+
+  // Cost sum r^2 / 2 (unweighted); rows when asked.
+  double evaluate(const Model& model, const Data& d, const ImageLevel& L, const Camera& cam, bool with_rows) {
+    const int cap = int(seg.size());
+    sg.resize(cap);
+    pw.resize(cap, 3);
+    for (VecX* v : {&ex, &ey, &r}) v->resize(cap);
+    int n = 0;
+    double cost = 0;
+    for (int i = 0; i < cap; ++i) {
+      const Vec3 p = d.world_from_segment[seg[i]] * p_seg[i];
+      const Vec3 pc = cam.cam_from_world * p;
+      float v[3];
+      if (pc.z() <= 1e-3 || !L.sample(cam.f * pc.x() / pc.z() + cam.cx, cam.f * pc.y() / pc.z() + cam.cy, v)) continue;
+      sg[n] = seg[i];
+      pw.row(n) = p.transpose();
+      r[n] = double(v[0]) - 0.5;
+      ex[n] = v[1];
+      ey[n] = v[2];
+      cost += 0.5 * r[n] * r[n];
+      ++n;
+    }
+    r.conservativeResize(n);
+    if (with_rows && n > 0) {
+      A.resize(n, model.nv);
+      gradient_rows(cam, model, d, sg.head(n), pw.topRows(n), ex.head(n), ey.head(n), A);
+    }
+    return cost;
+  }
+};
+
 // Adds w * c_i c_j * M to band block (i, j) (i <= j) of a symmetric system.
 void add_band(std::vector<std::vector<MatX>>& B, int i, int j, const MatX& M) {
   if (i <= j) B[j - i][i] += M;
@@ -355,6 +409,8 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
   std::vector<PairTerm> pairs(M - 1);
   AnchorTemplate tmpl_a, tmpl_b;
   std::vector<AnchorTerm> anchors_a(M), anchors_b(M);
+  std::vector<OutlineTerm> outline(M);
+  double outline_weight = -1;  // per level: an outline row weighs like a photometric row
   std::vector<std::vector<MatX>> B(3, std::vector<MatX>(M));
   std::vector<VecX> g(M), x;
   std::vector<double> resid(M, 0.0), conf(M, 1.0);
@@ -373,6 +429,8 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
       for (PairTerm& p : pairs) p.k_tukey = -1, p.have_vis = false;
       for (AnchorTerm& p : anchors_a) p.k_tukey = -1, p.have_seen = false;
       for (AnchorTerm& p : anchors_b) p.k_tukey = -1, p.have_seen = false;
+      for (OutlineTerm& p : outline) p.have = false;
+      outline_weight = -1;
       if (s.anchor_weight > 0) {
         Data dk(model);
         forward_kinematics(model, dk, Ka);
@@ -435,6 +493,38 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
         const int n = int(T.r.size());
         B[0][i].noalias() += wgt * (T.A.transpose() * T.w.head(n).asDiagonal() * T.A);
         g[i].noalias() -= wgt * (T.A.transpose() * T.w.head(n).cwiseProduct(T.r));
+      }
+    }
+    if (in.silhouette && s.silhouette_weight > 0) {
+      double cost_o = 0, g_o = 0;
+      int n_o = 0;
+      const bool rows = with_rows || outline_weight < 0;
+      for (int i = 1; i + 1 < M; ++i) {
+        const int t = a + i;
+        auto fm = in.silhouette->frame(t);
+        const ImageLevel& Lm = fm->levels[std::min<int>(L, int(fm->levels.size()) - 1)];
+        OutlineTerm& T = outline[i];
+        if (!T.have) T.update(model, tracker.sampler(), data[i], in.camera(t), s.silhouette_points);
+        cost_o += T.evaluate(model, data[i], Lm, level_camera(in.camera(t), Lm.scale), rows);
+        if (rows)
+          for (int k = 0; k < int(T.r.size()); ++k) g_o += T.A.row(k).squaredNorm();
+        n_o += int(T.r.size());
+      }
+      if (outline_weight < 0) {
+        // fixed once per level, so that costs compare across iterations
+        double g_ph = 0;
+        int n_ph = 0;
+        for (const PairTerm& P : pairs)
+          if (P.A0.rows() == P.r.size())
+            for (int k = 0; k < int(P.r.size()); ++k) g_ph += P.w[k] * P.A0.row(k).squaredNorm(), ++n_ph;
+        outline_weight = (n_ph > 0 && g_o > 0) ? s.silhouette_weight * (g_ph / n_ph) / (g_o / n_o) : 0.0;
+      }
+      cost += outline_weight * cost_o;
+      for (int i = 1; i + 1 < M && with_rows && outline_weight > 0; ++i) {
+        const OutlineTerm& T = outline[i];
+        if (T.r.size() == 0) continue;
+        B[0][i].noalias() += outline_weight * (T.A.transpose() * T.A);
+        g[i].noalias() -= outline_weight * (T.A.transpose() * T.r);
       }
     }
     if (!with_rows) {

@@ -50,6 +50,33 @@ const std::vector<VisiblePoint>& PointSampler::sample(const Model& model, const 
   return out_;
 }
 
+const std::vector<VisiblePoint>& PointSampler::contour(const Model& model, const Data& data, const Camera& camera,
+                                                       int max_points) {
+  const double scale = std::min(1.0, double(s_.raster_width) / std::max(camera.width, 1));
+  const Camera small = level_camera(camera, scale);
+  small_ = small;
+  raster_.render(model, data, small);
+  all_.clear();
+  const int W = raster_.width(), H = raster_.height();
+  auto background = [&](int x, int y) { return x < 0 || y < 0 || x >= W || y >= H || raster_.label_at(x, y) < 0; };
+  for (int y = raster_.y0; y < raster_.y1; ++y)
+    for (int x = raster_.x0; x < raster_.x1; ++x) {
+      if (raster_.label_at(x, y) < 0) continue;
+      if (!background(x - 1, y) && !background(x + 1, y) && !background(x, y - 1) && !background(x, y + 1)) continue;
+      VisiblePoint v;
+      double z;
+      if (!raster_.surface_at(data, small, x, y, v.segment, v.p_segment, z)) continue;
+      v.p_world = data.world_from_segment[v.segment] * v.p_segment;
+      v.depth = z;
+      all_.push_back(v);
+    }
+  const std::size_t m = all_.size();
+  const std::size_t want = max_points > 0 ? std::min<std::size_t>(m, std::size_t(max_points)) : m;
+  contour_.clear();
+  for (std::size_t j = 0; j < want; ++j) contour_.push_back(all_[(j * m) / want]);
+  return contour_;
+}
+
 bool PointSampler::seen(const Vec3& p_world, int segment) const {
   const Vec3 pc = small_.cam_from_world * p_world;
   if (pc.z() <= 1e-3) return false;
@@ -353,6 +380,15 @@ void validate(const TrackInput& in, const TrackSettings& s) {
   if (s.pyramid_levels < 1 || s.iterations < 1 || s.max_points < 8)
     throw std::invalid_argument("track: settings need pyramid_levels >= 1, iterations >= 1, max_points >= 8");
   if (s.raster_width < 16) throw std::invalid_argument("track: settings need raster_width >= 16 (the visibility z-buffer)");
+  if (in.silhouette) {
+    if (in.silhouette->plate().empty())
+      throw std::invalid_argument("track: the silhouette clip must be opened in foreground mode");
+    if (in.silhouette->width() != in.clip->width() || in.silhouette->height() != in.clip->height() ||
+        in.silhouette->frame_count() < in.clip->frame_count())
+      throw std::invalid_argument("track: the silhouette clip must match the clip (same file, crop and scale)");
+    if (!(s.silhouette_weight >= 0) || s.silhouette_points < 8)
+      throw std::invalid_argument("track: settings need silhouette_weight >= 0 and silhouette_points >= 8");
+  }
   if (s.full_iterations < 0 || s.full_coarse_levels < 0 || s.full_level < 0 || s.init_level < 0)
     throw std::invalid_argument("track: settings need full_iterations, full_coarse_levels, full_level, init_level >= 0");
   if (!(s.points_per_pixel > 0) || !(s.smoothness >= 0) || !(s.anchor_weight >= 0) || !(s.robust_scale > 0))

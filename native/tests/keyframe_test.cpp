@@ -201,3 +201,101 @@ TEST(keyframe, diverged_start_falls_back_to_interpolation_and_is_refined) {
   // what the tracker can see, not the truth)
   EXPECT_TRUE(e_both == e_track || e_both == e_keys) << e_both;
 }
+
+namespace {
+
+// A dark, untextured figure crossing a light, smooth ground: the kind of footage the outline
+// term is for (the brightness-constancy rows see little more than the outline).
+cv::Mat render_dark_figure(const Model& m, const Pose& pose, const Camera& cam) {
+  Data d(m);
+  forward_kinematics(m, d, pose);
+  BodyRaster raster(m, 32);
+  raster.render(m, d, cam);
+  cv::Mat img(cam.height, cam.width, CV_32F);
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x)
+      img.at<float>(y, x) = raster.label_at(x, y) >= 0 ? 0.12f + 0.02f * float(raster.label_at(x, y) % 3)
+                                                        : float(0.7 + 0.05 * std::sin(x / 11.0) * std::cos(y / 17.0));
+  cv::GaussianBlur(img, img, cv::Size(0, 0), 0.7);
+  return img;
+}
+
+}  // namespace
+
+TEST(keyframe, clean_plate_and_foreground_of_a_static_camera) {
+  const Model m = standard_human(1.75);
+  const Camera cam = look_at(Vec3(0, -6, 1.2), Vec3(0, 0, 0.95), 300, 320, 240);
+  std::vector<cv::Mat> frames;
+  std::vector<Pose> poses;
+  for (int t = 0; t < 15; ++t) {
+    Pose p = Pose::rest(m);
+    p.root_translation.x() += -1.4 + 0.2 * t;  // walks across: each pixel shows the ground most of the time
+    poses.push_back(p);
+    frames.push_back(render_dark_figure(m, p, cam));
+  }
+  const std::string path = write_sequence(temp_dir("foreground"), frames);
+  ClipOptions o;
+  o.foreground = true;
+  o.plate_frames = 15;
+  Clip fg(path, o);
+  double lo = 1;
+  cv::minMaxLoc(fg.plate(), &lo);
+  EXPECT_GT(lo, 0.6);  // the plate is the ground alone, nowhere the figure's dark grey
+  Data d(m);
+  forward_kinematics(m, d, poses[7]);
+  const cv::Mat g = fg.grey(7);
+  const Eigen::Vector2d c = cam.project(d.world_from_segment[m.segment_index("chest")].translation());
+  EXPECT_GT(g.at<float>(int(c.y()), int(c.x())), 0.95f);
+  EXPECT_LT(g.at<float>(int(c.y()), int(c.x()) + 60), 0.05f);
+  o.plate_frames = 2;
+  EXPECT_THROW(Clip(path, o), std::invalid_argument);
+}
+
+// The outline term on that figure swinging an arm between keyframes 8 frames apart.
+TEST(keyframe, outline_term_tracks_a_dark_figure) {
+  const Model m = standard_human(1.75);
+  const Camera cam = look_at(Vec3(0.5, -4.5, 1.2), Vec3(0, 0, 0.95), 330, 320, 240);
+  const int F = 9, P = 21;
+  std::vector<Pose> truth;
+  std::vector<cv::Mat> frames;
+  for (int t = 0; t < P; ++t) {
+    Pose p = swing(m, t, 8);
+    p.root_translation.x() += -1.2 + 0.12 * t;
+    truth.push_back(p);
+    frames.push_back(render_dark_figure(m, p, cam));
+  }
+  const std::string path = write_sequence(temp_dir("outline"), frames);
+  Clip clip(path);
+  ClipOptions o;
+  o.foreground = true;
+  o.plate_frames = P;
+  Clip fg(path, o);
+  TrackInput in;
+  in.model = &m;
+  in.clip = &clip;
+  in.cameras = {cam};
+  in.keyframes[0] = truth[0];
+  in.keyframes[F - 1] = truth[F - 1];
+  TrackSettings s;
+  s.points_per_pixel = 0.25;
+  s.interval_start = IntervalStart::Interpolate;
+  auto mean_err = [&](const std::vector<Pose>& poses) {
+    double e = 0;
+    for (int t = 0; t < F; ++t) e += landmark_px_error(m, cam, poses[t], truth[t]) / F;
+    return e;
+  };
+  std::vector<Pose> interp;
+  for (int t = 0; t < F; ++t)
+    interp.push_back(integrate(m, truth[0], (double(t) / (F - 1)) * difference(m, truth[0], truth[F - 1])));
+  const TrackResult plain = track(in, s);
+  in.silhouette = &fg;
+  const TrackResult outlined = track(in, s);
+  ASSERT_EQ(plain.status, TrackStatus::Ok) << plain.error;
+  ASSERT_EQ(outlined.status, TrackStatus::Ok) << outlined.error;
+  const double e_i = mean_err(interp), e_p = mean_err(plain.poses), e_o = mean_err(outlined.poses);
+  std::printf("dark figure: interpolation %.2f px, photometric %.2f px, with the outline %.2f px\n", e_i, e_p, e_o);
+  // brightness constancy alone gains nothing on it; its outline does
+  EXPECT_LT(e_o, 0.75 * e_p);
+  EXPECT_LT(e_o, 0.75 * e_i);
+  EXPECT_LT(difference(m, outlined.poses[F - 1], truth[F - 1]).norm(), 1e-9);
+}

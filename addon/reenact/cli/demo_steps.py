@@ -232,8 +232,12 @@ def native_track(shot, a, b, progress=None):
         cams = TJ.native_camera(camera, camera["cam_from_world"])
     keys = {k["frame"] - 1: TJ.to_native_pose(model, k) for k in shot["keyframes"]}
     settings = TJ.native_settings(shot["settings"])
+    silhouette = None
+    if shot["settings"].get("silhouette"):  # the same crop and scale, in foreground mode
+        silhouette = (N.Clip(shot["clip"], crop=(x0, y0, w, h), scale=s, foreground=True) if crop
+                      else N.Clip(shot["clip"], foreground=True))
     res = N.track(model, clip, cams, keys, scene_constraints=TJ.native_constraints(shot, shot["keyframes"]),
-                  settings=settings,
+                  settings=settings, silhouette=silhouette,
                   first_frame=a - 1, last_frame=b - 1,
                   progress=(lambda f, r: progress(f + 1, r)) if progress else None)
     if res["status"] not in ("ok",):

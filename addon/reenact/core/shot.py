@@ -44,6 +44,8 @@ translation in world. Pixels: x right, y down, origin at the image's top-left co
       "settings": {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
                    "interval_start": "TRACK",  # or "INTERPOLATE": start each keyframe interval
                                                # from the keyframes' interpolation (low frame rates)
+                   "silhouette": false,        # true (a static camera): the outline term against
+                                               # the clean plate's foreground
                    "tracker": {"smoothness": 0.02}}   # optional: native tracker settings as they
     }                                                 # are (_native.default_track_settings())
 
@@ -58,7 +60,7 @@ CONSTRAINT_TYPES = ("floor_contact", "foot_plant", "straight_walk", "constant_sp
 TRACKER_MODES = ("FULL", "PAPER")
 INTERVAL_STARTS = ("TRACK", "INTERPOLATE", "AUTO")
 DEFAULT_SETTINGS = {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
-                    "interval_start": "TRACK"}
+                    "interval_start": "TRACK", "silhouette": False}
 
 
 class ShotError(ValueError):
@@ -346,6 +348,8 @@ def validate(data, src="<shot>"):
         _fail(src, "settings.mode", f"expected one of {', '.join(TRACKER_MODES)}")
     if settings["interval_start"] not in INTERVAL_STARTS:
         _fail(src, "settings.interval_start", f"expected one of {', '.join(INTERVAL_STARTS)}")
+    if not isinstance(settings["silhouette"], bool):
+        _fail(src, "settings.silhouette", "expected true or false")
     for key in ("pyramid_levels", "iterations"):
         if isinstance(settings[key], bool) or not isinstance(settings[key], int) or settings[key] < 1:
             _fail(src, f"settings.{key}", "expected a positive integer")

@@ -262,6 +262,7 @@ def native_settings(settings):
     s["iterations"] = int(settings["iterations"])
     s["points_per_pixel"] = float(settings["points_per_pixel"])
     s["interval_start"] = settings.get("interval_start", "TRACK").lower()
+    # (settings["silhouette"] is not a native setting: it opens the foreground clip, see track())
     unknown = sorted(set(settings.get("tracker", {})) - set(s))
     if unknown:
         raise ValueError(f"settings.tracker: unknown tracker setting {unknown[0]!r} "
@@ -342,10 +343,15 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         r = "" if residual != residual else f", residual {residual:.4f}"
         return progress(min(1.0, len(seen) / total), f"frame {frame + 1}{r}") is not False
 
+    silhouette = None
+    if shot["settings"].get("silhouette"):
+        if progress is not None:
+            progress(0.0, "clean plate (median of 60 frames)")
+        silhouette = n.Clip(shot["clip"], levels=max(4, settings["pyramid_levels"]), foreground=True)
     out = n.track(model, clip, cameras, {k["frame"] - 1: to_native_pose(model, k) for k in inside},
                   scene_constraints=native_constraints(shot, inside) or None,
                   joint_tracks=joint_tracks or None, settings=settings,
-                  first_frame=first - 1, last_frame=last - 1, progress=on_frame)
+                  first_frame=first - 1, last_frame=last - 1, progress=on_frame, silhouette=silhouette)
     frames = []
     poses = np.asarray(out["poses"], float)
     names = model.segment_names

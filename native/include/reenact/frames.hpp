@@ -68,6 +68,14 @@ struct ClipOptions {
   // Old film flickers: each frame's brightness and contrast are set to a common mean and
   // spread (0.45 +- 0.2) so brightness constancy holds between frames.
   bool normalize = true;
+  // Foreground mode (a static camera): frames become the probability that a pixel shows
+  // something in front of the clean plate, the per-pixel median of `plate_frames` frames spread
+  // over the whole clip (what moves through the shot leaves it). A grey difference below
+  // foreground_low is background, above foreground_high foreground, smooth in between; blurred
+  // so the tracker's silhouette term has a gradient a few pixels wide.
+  bool foreground = false;
+  int plate_frames = 60;
+  double foreground_low = 0.05, foreground_high = 0.12;
 };
 
 // A film clip readable by frame number (0-based). Not thread-safe; one tracker uses one Clip.
@@ -102,10 +110,14 @@ class Clip {
   // Counters for benchmarks: frames decoded from the file, cache hits.
   std::size_t decoded() const { return decoded_; }
   std::size_t cached_bytes() const { return bytes_; }  // pyramids held in the cache now
+  // Foreground mode: the clean plate (grey float, output size); empty otherwise.
+  const cv::Mat& plate() const { return plate_; }
   std::size_t hits() const { return hits_; }
 
  private:
   cv::Mat decode(int index);  // BGR/grey source frame -> grey float, cropped, scaled
+  cv::Mat decode_grey(int index, bool normalize);
+  void build_plate();
 
   std::string path_;
   ClipOptions options_;
@@ -121,7 +133,7 @@ class Clip {
       cache_;
   std::size_t decoded_ = 0, hits_ = 0, bytes_ = 0;
   // Reused buffers: the decoder's frame, its grey conversions, and evicted pyramids.
-  cv::Mat src_, grey8_, grey_;
+  cv::Mat src_, grey8_, grey_, plate_;
   std::vector<std::shared_ptr<FramePyramid>> spare_;
 };
 

@@ -53,6 +53,9 @@ struct TrackSettings {
   double keyframe_weight = 0.0; // 0: keyframes hard (exact); > 0: weighted (x mean diag)
   // Paper keyframe mode: lambda of eq. 13 (x mean diag of the per-frame normal matrices)
   double paper_lambda = 1e3;
+  double silhouette_weight = 1.0;  // one outline point ~ this many photometric points of mean
+                                   // strength (when TrackInput::silhouette is given)
+  int silhouette_points = 400;     // outline points per frame
   double joint_track_weight = 20.0;  // one 2D joint observation ~ this many sample points
   double joint_track_sigma = 2.0;    // pixels
   // Divergence: residual above this multiple of the running median (and above 0.08), a root
@@ -79,6 +82,11 @@ struct TrackInput {
   std::map<int, Pose> keyframes;        // clip frame -> pose; at least one
   std::vector<SceneConstraint> scene_constraints;
   std::vector<JointTrack2D> joint_tracks;
+  // Optional: the same clip in foreground mode (ClipOptions::foreground: a static camera, same
+  // crop and scale). The full keyframe solve then also pulls the model's outline onto the
+  // outline of what stands in front of the clean plate (silhouette_weight): a dark, untextured
+  // actor gives the brightness-constancy rows little more than that outline.
+  Clip* silhouette = nullptr;
   int first_frame = -1, last_frame = -1;  // -1: first keyframe / last keyframe (or clip end
                                            // when only one keyframe)
   const Camera& camera(int frame) const {
@@ -118,13 +126,17 @@ class PointSampler {
   const std::vector<VisiblePoint>& sample(const Model& model, const Data& data, const Camera& camera);
   // Whether a point of `segment` is seen in the z-buffer of the last sample() call.
   bool seen(const Vec3& p_world, int segment) const;
+  // Surface points on the outline of the whole body's projection (z-buffer pixels next to the
+  // background), evenly thinned to at most max_points: the model's silhouette. Needs
+  // forward_kinematics on data. Valid until the next call; re-renders the z-buffer.
+  const std::vector<VisiblePoint>& contour(const Model& model, const Data& data, const Camera& camera, int max_points);
 
  private:
   TrackSettings s_;
   Camera small_;
   BodyRaster raster_;
   std::vector<SurfaceSample> samples_;
-  std::vector<VisiblePoint> all_, out_;
+  std::vector<VisiblePoint> all_, out_, contour_;
   VisibilityOptions options_;
 };
 
