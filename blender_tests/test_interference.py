@@ -88,6 +88,25 @@ class Interference(unittest.TestCase):
         self.assertEqual(bpy.ops.reenact.check_interference(), {'FINISHED'})
         self.assertTrue(bpy.context.scene["reenact_interference"][0].startswith(f"frame {expect}:"))
 
+    def test_moving_prop(self):
+        # A standing hero and a 0.4 m box sliding toward him along +Y from 1.5 m at SPEED (an
+        # animated prop): its near face (0.2 m ahead of its centre) reaches his shins (radius r,
+        # at y = 0) after (1.5 - 0.2 - r) / SPEED frames; a tree built once would never see it.
+        C.make_character("hero", (0, 0, 0), 0)
+        bpy.ops.mesh.primitive_cube_add(size=0.4, location=(0, -1.5, 0.2))
+        box = bpy.context.active_object
+        box.name = "cart"
+        box.keyframe_insert("location", frame=1)
+        box.location.y = -1.5 + SPEED * 29
+        box.keyframe_insert("location", frame=30)
+        for fc in box.animation_data.action.fcurves:
+            for k in fc.keyframe_points:
+                k.interpolation = 'LINEAR'
+        found = interference.check(bpy.context.scene)
+        self.assertEqual([(r.a, r.b) for r in found], [("hero", "cart")])
+        expect = 1 + math.floor((1.5 - 0.2 - C.RADIUS) / SPEED + 1e-9) + 1
+        self.assertEqual(found[0].first_frame, expect)
+
     def test_placement_check(self):
         """The check the viewport runs after a move (debounced; here called directly, since the
         depsgraph handler only acts with a screen)."""

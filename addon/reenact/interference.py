@@ -147,6 +147,7 @@ class _PropTree:
     """A prop's triangles in world space: nearest-surface distance and inside/outside."""
 
     def __init__(self, obj, depsgraph):
+        self.matrix = obj.matrix_world.copy()  # where it stood when built
         ev = obj.evaluated_get(depsgraph)
         mesh = ev.to_mesh()
         try:
@@ -193,10 +194,28 @@ class _PropTree:
         return best
 
 
+def _deforms(obj):
+    """Whether a prop's shape may change over frames (animated shape keys, mesh data or
+    modifiers): its tree is then rebuilt every frame. A prop that only moves is caught by its
+    matrix changing."""
+    anim = [obj.animation_data, getattr(obj.data, "animation_data", None)]
+    keys = getattr(obj.data, "shape_keys", None)
+    if keys is not None:
+        anim.append(keys.animation_data)
+    for a in anim:
+        if a is None:
+            continue
+        if a.drivers or (a.action and any(not fc.data_path.startswith(("location", "rotation", "scale", "delta_"))
+                                          for fc in a.action.fcurves)):
+            return True
+    return False
+
+
 def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, step=1,
           progress=None, use_native=True):
-    """Interferences over `frames` (default: the scene range). Props are meshes whose geometry
-    does not change over the range (they may not be animated: their tree is built once)."""
+    """Interferences over `frames` (default: the scene range). A prop's triangles are built once
+    and again whenever it has moved (an animated prop, a parent, a constraint) or its shape is
+    animated (shape keys, modifiers, mesh data)."""
     scene = scene or bpy.context.scene
     if characters is None:
         characters = [o for o in scene.objects if o.type == 'ARMATURE' and o.visible_get()]
@@ -215,9 +234,13 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
         scene.frame_set(frames[0])
         trees = [(p, _PropTree(p, bpy.context.evaluated_depsgraph_get())) for p in props]
         trees = [(p, t) for p, t in trees if t.tree is not None]
+        deforming = {p.name for p, _ in trees if _deforms(p)}
         for n, f in enumerate(frames):
             scene.frame_set(f)
             posed = [b.pose() for b in bodies]
+            for k, (p, tree) in enumerate(trees):
+                if p.name in deforming or p.matrix_world != tree.matrix:
+                    trees[k] = (p, _PropTree(p, bpy.context.evaluated_depsgraph_get()))
             for i in range(len(bodies)):
                 for j in range(i + 1, len(bodies)):
                     depth, sa, sb = _body_depth(bodies[i], bodies[j], posed[i], posed[j], solid_distance)
