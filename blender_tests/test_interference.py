@@ -107,6 +107,29 @@ class Interference(unittest.TestCase):
         expect = 1 + math.floor((1.5 - 0.2 - C.RADIUS) / SPEED + 1e-9) + 1
         self.assertEqual(found[0].first_frame, expect)
 
+    def test_collection_instance_prop(self):
+        # The crate of test_body_against_prop, but placed as a collection instance (an empty
+        # instancing a collection that is not in the scene itself, as a linked asset is)
+        hero = C.make_character("hero", (0, 0, 0), 0)
+        _glide(hero, 29, "glide")
+        assets = bpy.data.collections.new("Props")
+        mesh = bpy.data.meshes.new("crate_mesh")
+        import bmesh
+        bm = bmesh.new()
+        bmesh.ops.create_cube(bm, size=0.4)
+        bm.to_mesh(mesh)
+        bm.free()
+        assets.objects.link(bpy.data.objects.new("crate", mesh))
+        empty = bpy.data.objects.new("crate_instance", None)
+        empty.instance_type = 'COLLECTION'
+        empty.instance_collection = assets
+        empty.location = (0, -1.0, 0.2)
+        bpy.context.scene.collection.objects.link(empty)
+        found = interference.check(bpy.context.scene)
+        self.assertEqual([(r.a, r.b) for r in found], [("hero", "crate_instance/crate")])
+        expect = 1 + math.floor((0.8 - C.RADIUS) / SPEED + 1e-9) + 1
+        self.assertEqual(found[0].first_frame, expect)
+
     def test_placement_check(self):
         """The check the viewport runs after a move (debounced; here called directly, since the
         depsgraph handler only acts with a screen)."""

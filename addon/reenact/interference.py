@@ -146,12 +146,14 @@ def _is_floor(obj):
 class _PropTree:
     """A prop's triangles in world space: nearest-surface distance and inside/outside."""
 
-    def __init__(self, obj, depsgraph):
-        self.matrix = obj.matrix_world.copy()  # where it stood when built
-        ev = obj.evaluated_get(depsgraph)
+    def __init__(self, obj, depsgraph, matrix=None, evaluated=None):
+        """`obj`'s mesh at `matrix` (default its own; an instance's world matrix for a mesh
+        instanced by a collection), `evaluated` its evaluated object when already at hand."""
+        self.matrix = (matrix if matrix is not None else obj.matrix_world).copy()  # where it stood when built
+        ev = evaluated if evaluated is not None else obj.evaluated_get(depsgraph)
         mesh = ev.to_mesh()
         try:
-            mw = obj.matrix_world
+            mw = self.matrix
             verts = [mw @ v.co for v in mesh.vertices]
             polys = [tuple(p.vertices) for p in mesh.polygons]
         finally:
@@ -211,12 +213,30 @@ def _deforms(obj):
     return False
 
 
+def _instanced_props(depsgraph, skip=()):
+    """Meshes that collection instances put in the scene (an empty instancing a linked asset):
+    [(name "instancer/mesh", instancer object, tree)]."""
+    out = []
+    for inst in depsgraph.object_instances:
+        if not inst.is_instance or inst.object.type != 'MESH' or inst.parent is None:
+            continue
+        parent = inst.parent.original
+        if parent.name in skip or not parent.visible_get() or _is_floor(inst.object.original):
+            continue
+        tree = _PropTree(inst.object.original, depsgraph, matrix=inst.matrix_world, evaluated=inst.object)
+        if tree.tree is not None:
+            out.append((f"{parent.name}/{inst.object.name}", parent, tree))
+    return out
+
+
 def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, step=1,
           progress=None, use_native=True):
     """Interferences over `frames` (default: the scene range). A prop's triangles are built once
     and again whenever it has moved (an animated prop, a parent, a constraint) or its shape is
-    animated (shape keys, modifiers, mesh data)."""
+    animated (shape keys, modifiers, mesh data). With `props` None, the props are the visible
+    meshes that are not bodies or the floor, and the meshes collection instances place."""
     scene = scene or bpy.context.scene
+    props_given = props
     if characters is None:
         characters = [o for o in scene.objects if o.type == 'ARMATURE' and o.visible_get()]
     if props is None:
@@ -235,12 +255,23 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
         trees = [(p, _PropTree(p, bpy.context.evaluated_depsgraph_get())) for p in props]
         trees = [(p, t) for p, t in trees if t.tree is not None]
         deforming = {p.name for p, _ in trees if _deforms(p)}
+        with_instances = props_given is None
+        instances = _instanced_props(bpy.context.evaluated_depsgraph_get()) if with_instances else []
+        stamps = {parent: parent.matrix_world.copy() for _, parent, _ in instances}
         for n, f in enumerate(frames):
             scene.frame_set(f)
             posed = [b.pose() for b in bodies]
             for k, (p, tree) in enumerate(trees):
                 if p.name in deforming or p.matrix_world != tree.matrix:
                     trees[k] = (p, _PropTree(p, bpy.context.evaluated_depsgraph_get()))
+            if any(parent.matrix_world != stamp for parent, stamp in stamps.items()):
+                instances = _instanced_props(bpy.context.evaluated_depsgraph_get())  # an instancer moved
+                stamps = {parent: parent.matrix_world.copy() for _, parent, _ in instances}
+            for name, _, tree in instances:
+                for i in range(len(bodies)):
+                    depth, seg = tree.depth(posed[i][0], bodies[i].owner)
+                    if depth > tolerance:
+                        _note(found, bodies[i].obj.name, name, seg, name, f, depth)
             for i in range(len(bodies)):
                 for j in range(i + 1, len(bodies)):
                     depth, sa, sb = _body_depth(bodies[i], bodies[j], posed[i], posed[j], solid_distance)
