@@ -130,6 +130,31 @@ class Interference(unittest.TestCase):
         expect = 1 + math.floor((0.8 - C.RADIUS) / SPEED + 1e-9) + 1
         self.assertEqual(found[0].first_frame, expect)
 
+    def test_self_collision(self):
+        # A robot model crossing its legs (thighs swung toward each other from rest at frame 1
+        # to frame 10): its own thighs interpenetrate on the way; at rest they are apart, and
+        # the solids that touch at rest (pelvis and thighs, the neck in the chest) never count.
+        from mathutils import Quaternion, Vector
+        from reenact import ops_model
+        from reenact.core import trackjob
+
+        rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "crosser")
+        for f, a in ((1, 0.0), (10, 0.4)):
+            rig.pose.bones["thigh.L"].rotation_quaternion = Quaternion(Vector((0, 0, 1)), a)
+            rig.pose.bones["thigh.R"].rotation_quaternion = Quaternion(Vector((0, 0, 1)), -a)
+            for b in ("thigh.L", "thigh.R"):
+                rig.pose.bones[b].keyframe_insert("rotation_quaternion", frame=f)
+        scene = bpy.context.scene
+        found = interference.check(scene, frames=range(1, 11), characters=[rig], props=[], self_collision=True)
+        self.assertEqual([(r.a, r.b) for r in found], [("crosser", "crosser")])
+        legs = {f"{p}.{s}" for p in ("thigh", "shin", "foot") for s in "LR"}
+        pair = {found[0].segment_a, found[0].segment_b}
+        self.assertTrue(pair <= legs and {p[-1] for p in pair} == {"L", "R"}, pair)  # one leg into the other
+        self.assertGreater(found[0].first_frame, 1)
+        self.assertGreater(found[0].depth, 0.05)
+        self.assertIn("crosser.", found[0].describe())
+        self.assertEqual(interference.check(scene, frames=range(1, 11), characters=[rig], props=[]), [])  # off by default
+
     def test_placement_check(self):
         """The check the viewport runs after a move (debounced; here called directly, since the
         depsgraph handler only acts with a screen)."""

@@ -55,6 +55,24 @@ class _Body:
             self.owner += [pb.name] * len(s)
         self.owner = np.array(self.owner, dtype=object)
         self.starts = np.array(self.starts)
+        self._self_pairs = None
+
+    def self_pairs(self, solid_distance, clearance=0.01):
+        """Segment pairs that may collide with each other: not parent and child, and apart at
+        rest by more than `clearance` (solids that overlap at rest, as at a hip or shoulder, are
+        meant to)."""
+        if self._self_pairs is None:
+            bones = [self.obj.pose.bones[name].bone for name, _ in self.local]
+            rest = [np.array(b.matrix_local) for b in bones]
+            pairs = []
+            for i in range(len(bones)):
+                for j in range(i + 1, len(bones)):
+                    if bones[i].parent == bones[j] or bones[j].parent == bones[i]:
+                        continue
+                    if _solid_gap(self, i, j, (rest[i], 1.0), (rest[j], 1.0), solid_distance) > clearance:
+                        pairs.append((i, j))
+            self._self_pairs = pairs
+        return self._self_pairs
 
     def pose(self):
         """(world spheres (k, 4), (rigid world_from_segment, scale) per segment) at the current
@@ -75,6 +93,30 @@ class _Body:
             rigid[:3, :3] = u @ vt
             mats.append((rigid, scale))
         return np.concatenate(parts), mats
+
+
+def _solid_gap(body, i, j, a, b, solid_distance):
+    """Distance between two solids of one body ((rigid matrix, scale) each; < 0: overlap)."""
+    (wa, sca), (wb, scb) = a, b
+    if solid_distance is not None:
+        return float(solid_distance(_scaled(body.solids[i], sca), wa, _scaled(body.solids[j], scb), wb)[0])
+    si = transform_spheres(body.local[i][1], wa)
+    sj = transform_spheres(body.local[j][1], wb)
+    si[:, 3] *= sca
+    sj[:, 3] *= scb
+    d = np.linalg.norm(si[:, None, :3] - sj[None, :, :3], axis=2)
+    return float((d - si[:, None, 3] - sj[None, :, 3]).min())
+
+
+def _self_depth(body, posed, solid_distance):
+    """Deepest interpenetration of a body with itself: (depth, segment, segment)."""
+    _, mats = posed
+    best = (-1e9, None, None)
+    for i, j in body.self_pairs(solid_distance):
+        depth = -_solid_gap(body, i, j, mats[i], mats[j], solid_distance)
+        if depth > best[0]:
+            best = (depth, body.local[i][0], body.local[j][0])
+    return best
 
 
 def _scaled(solid, scale):
@@ -230,11 +272,15 @@ def _instanced_props(depsgraph, skip=()):
 
 
 def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, step=1,
-          progress=None, use_native=True):
+          progress=None, use_native=True, self_collision=False, self_tolerance=0.01):
     """Interferences over `frames` (default: the scene range). A prop's triangles are built once
     and again whenever it has moved (an animated prop, a parent, a constraint) or its shape is
     animated (shape keys, modifiers, mesh data). With `props` None, the props are the visible
-    meshes that are not bodies or the floor, and the meshes collection instances place."""
+    meshes that are not bodies or the floor, and the meshes collection instances place.
+    `self_collision`: also a body's own segments against each other (an arm through the chest
+    after an edit), beyond `self_tolerance` m, for the pairs that are apart at rest. Off by
+    default: bulky collision solids brush (a hanging arm against the hips) where the body does
+    not."""
     scene = scene or bpy.context.scene
     props_given = props
     if characters is None:
@@ -273,6 +319,10 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
                     if depth > tolerance:
                         _note(found, bodies[i].obj.name, name, seg, name, f, depth)
             for i in range(len(bodies)):
+                if self_collision:
+                    depth, sa, sb = _self_depth(bodies[i], posed[i], solid_distance)
+                    if depth > max(tolerance, self_tolerance):
+                        _note(found, bodies[i].obj.name, bodies[i].obj.name, sa, sb, f, depth)
                 for j in range(i + 1, len(bodies)):
                     depth, sa, sb = _body_depth(bodies[i], bodies[j], posed[i], posed[j], solid_distance)
                     if depth > tolerance:

@@ -78,6 +78,10 @@ class REENACT_OT_check_interference(bpy.types.Operator):
     step: IntProperty(name="Step", default=1, min=1)
     tolerance: bpy.props.FloatProperty(name="Tolerance", default=0.0, min=0.0, unit='LENGTH',
                                        description="Penetration depth allowed without a report")
+    self_collision: bpy.props.BoolProperty(
+        name="Self-Collision", default=False,
+        description="Also each body against itself (segments apart at rest that meet, deeper than 1 cm): "
+                    "an arm through the chest after a motion edit")
 
     def execute(self, context):
         from . import interference
@@ -92,7 +96,8 @@ class REENACT_OT_check_interference(bpy.types.Operator):
         wm.progress_begin(0, b - a + 1)
         try:
             found = interference.check(scene, range(a, b + 1, self.step), tolerance=self.tolerance,
-                                       progress=lambda n, total: wm.progress_update(n))
+                                       progress=lambda n, total: wm.progress_update(n),
+                                       self_collision=self.self_collision)
         finally:
             wm.progress_end()
         scene["reenact_interference"] = [r.describe() for r in found]
