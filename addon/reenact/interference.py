@@ -249,10 +249,12 @@ def _deforms(obj):
     for a in anim:
         if a is None:
             continue
-        if a.drivers or (a.action and any(not fc.data_path.startswith(("location", "rotation", "scale", "delta_"))
-                                          for fc in a.action.fcurves)):
+        if a.drivers or len(a.nla_tracks) or (a.action and any(
+                not fc.data_path.startswith(("location", "rotation", "scale", "delta_")) for fc in a.action.fcurves)):
             return True
-    return False
+    # modifiers that change with time on their own (no curves): a wave, physics, geometry nodes
+    return any(m.type not in ('SUBSURF', 'MIRROR', 'BEVEL', 'SOLIDIFY', 'ARRAY', 'TRIANGULATE',
+                              'WEIGHTED_NORMAL', 'EDGE_SPLIT') for m in getattr(obj, "modifiers", ()))
 
 
 def _instanced_props(depsgraph, skip=()):
@@ -310,6 +312,7 @@ def check(scene=None, frames=None, characters=None, props=None, tolerance=0.0, s
             for k, (p, tree) in enumerate(trees):
                 if p.name in deforming or p.matrix_world != tree.matrix:
                     trees[k] = (p, _PropTree(p, bpy.context.evaluated_depsgraph_get()))
+            trees = [(p, t) for p, t in trees if t.tree is not None]  # a mesh that became empty
             if any(parent.matrix_world != stamp for parent, stamp in stamps.items()):
                 instances = _instanced_props(bpy.context.evaluated_depsgraph_get())  # an instancer moved
                 stamps = {parent: parent.matrix_world.copy() for _, parent, _ in instances}

@@ -86,7 +86,10 @@ def _draw():
     obj = props.actor(context)
     if obj is None or not len(obj.reenact.constraints):
         return
-    items = constraint_overlay(obj, scene.frame_current)
+    try:
+        items = constraint_overlay(obj, scene.frame_current)
+    except Exception:  # noqa: BLE001 - a broken rig must not print a traceback on every redraw
+        return
     if not items:
         return
     import gpu

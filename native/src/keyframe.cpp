@@ -284,6 +284,8 @@ namespace {
 
 Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
                             const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll);
+Stretch solve_interval_chosen(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+                              const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll);
 
 // How well an interval's frames agree with the images: the pair terms between consecutive
 // frames plus each frame against both keyframes' own appearance (what drift shows in), robust
@@ -316,8 +318,11 @@ double interval_image_cost(const TrackInput& in, const TrackSettings& s, PointSa
     P.k_tukey = k;
     int inl;
     double rms;
-    cost += P.evaluate(model, s, sampler, d0, d1, L0, L1, level_camera(in.camera(t), L0.scale),
-                       level_camera(in.camera(t + 1), L1.scale), in.camera(t), false, inl, rms);
+    // per point: a solution with fewer visible points (farther, more self-occluded) must not
+    // score better for that alone
+    const double c = P.evaluate(model, s, sampler, d0, d1, L0, L1, level_camera(in.camera(t), L0.scale),
+                                level_camera(in.camera(t + 1), L1.scale), in.camera(t), false, inl, rms);
+    cost += c / std::max<std::size_t>(1, P.vis.size());
     if (i == 0) continue;
     sampler.sample(model, d0, in.camera(t));
     for (int side = 0; side < 2; ++side) {
@@ -326,7 +331,8 @@ double interval_image_cost(const TrackInput& in, const TrackSettings& s, PointSa
       const AnchorTemplate& tm = side == 0 ? ta : tb;
       T.update_seen(sampler, tm, d0);
       const double w = side == 0 ? double(b - t) / (b - a) : double(t - a) / (b - a);
-      cost += w * T.evaluate(model, s, tm, d0, L0, level_camera(in.camera(t), L0.scale), false);
+      cost += w * T.evaluate(model, s, tm, d0, L0, level_camera(in.camera(t), L0.scale), false) /
+              std::max<std::size_t>(1, tm.I.size());
     }
   }
   return cost;
@@ -336,6 +342,26 @@ double interval_image_cost(const TrackInput& in, const TrackSettings& s, PointSa
 
 Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
                             const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
+  try {
+    return solve_interval_chosen(in, s, tracker, a, b, Ka, Kb, before_a, poll);
+  } catch (const std::exception& e) {  // a frame the joint solve could not read: the interval stops
+    Stretch st;
+    st.first = a;
+    st.poses = {Ka};
+    st.residual = {0.0};
+    st.confidence = {1.0};
+    st.points = {0};
+    st.failed_frame = a + 1;
+    st.error = e.what();
+    st.read_error = true;
+    return st;
+  }
+}
+
+namespace {
+
+Stretch solve_interval_chosen(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+                              const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
   if (s.interval_start != IntervalStart::Auto)
     return solve_interval_from(in, s, tracker, a, b, Ka, Kb, before_a, poll);
   TrackSettings st = s;
@@ -354,8 +380,6 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
   const double ci = interval_image_cost(in, s, tracker.sampler(), a, interpolated.poses);
   return ci < ct ? interpolated : tracked;
 }
-
-namespace {
 
 Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
                             const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
@@ -411,6 +435,8 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
   std::vector<AnchorTerm> anchors_a(M), anchors_b(M);
   std::vector<OutlineTerm> outline(M);
   double outline_weight = -1;  // per level: an outline row weighs like a photometric row
+  double level_diag = -1;      // per level: the photometric scale the other terms' weights use,
+                               // fixed so that costs compare across the level's iterations
   std::vector<std::vector<MatX>> B(3, std::vector<MatX>(M));
   std::vector<VecX> g(M), x;
   std::vector<double> resid(M, 0.0), conf(M, 1.0);
@@ -431,6 +457,7 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
       for (AnchorTerm& p : anchors_b) p.k_tukey = -1, p.have_seen = false;
       for (OutlineTerm& p : outline) p.have = false;
       outline_weight = -1;
+      level_diag = -1;
       if (s.anchor_weight > 0) {
         Data dk(model);
         forward_kinematics(model, dk, Ka);
@@ -474,6 +501,18 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
       g[i].noalias() += P.A0.transpose() * wr;
       g[i + 1].noalias() -= P.A1.transpose() * wr;
     }
+    // Progress (every frame of the interval, each iteration) and Esc.
+    for (int i = 1; i < M && poll; ++i)
+      if (!poll(a + i, resid[i])) {
+        Stretch st;
+        st.first = a;
+        st.poses = {Ka};
+        st.residual = {0.0};
+        st.confidence = {1.0};
+        st.points = {0};
+        st.cancelled = true;
+        return st;
+      }
     // Anchors: frame t against both keyframes' images.
     for (int i = 1; i + 1 < M && s.anchor_weight > 0; ++i) {
       const int t = a + i;
@@ -507,8 +546,11 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
         if (!T.have) T.update(model, tracker.sampler(), data[i], in.camera(t), s.silhouette_points);
         cost_o += T.evaluate(model, data[i], Lm, level_camera(in.camera(t), Lm.scale), rows);
         if (rows)
-          for (int k = 0; k < int(T.r.size()); ++k) g_o += T.A.row(k).squaredNorm();
-        n_o += int(T.r.size());
+          for (int k = 0; k < int(T.r.size()); ++k) {
+            const double q = T.A.row(k).squaredNorm();
+            g_o += q;
+            n_o += q > 1e-12;  // over the points near an edge: the flat ones carry no row
+          }
       }
       if (outline_weight < 0) {
         // fixed once per level, so that costs compare across iterations
@@ -527,13 +569,10 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
         g[i].noalias() -= outline_weight * (T.A.transpose() * T.r);
       }
     }
-    if (!with_rows) {
-      // Final evaluation: keep the better of the last step and the best so far.
-      if (cost > best_cost) Q = best_Q;
-      break;
-    }
     for (int i = 0; i < M; ++i) mean_diag += B[0][i].trace();
     mean_diag = std::max(mean_diag / (M * nv), 1e-9);
+    if (level_diag < 0 && with_rows) level_diag = mean_diag;
+    if (level_diag > 0) mean_diag = level_diag;
     // Smoothness: small acceleration in the increment space, e_t = (Q_{t+1} - Q_t) - (Q_t - Q_{t-1}).
     const double ws = s.smoothness * mean_diag;
     std::vector<VecX> dq(M - 1);
@@ -622,6 +661,12 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
       g[i] += wk * e;
       cost += 0.5 * wk * e.squaredNorm();
     }
+    if (!with_rows) {
+      // Final evaluation (the whole cost, as the steps were judged): keep the better of the
+      // last step and the best so far.
+      if (cost > best_cost) Q = best_Q;
+      break;
+    }
     if (cost > best_cost && it > 0) {
       Q = best_Q;
       lambda *= 6;
@@ -667,6 +712,28 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
           fwd.warning = bwd.error + " (backward pass from frame " + std::to_string(b) +
                         "); the interval from frame " + std::to_string(a) + " kept from forward tracking only";
         return fwd;
+      }
+  }
+  if (s.interval_start == IntervalStart::Interpolate && M > 3) {
+    // No tracked frames to compare with: the interval's own frames are the reference, so a
+    // single broken pair (a cut, a corrupt frame) stands out and ends the interval there.
+    std::vector<double> own(resid.begin() + 1, resid.end());
+    std::nth_element(own.begin(), own.begin() + own.size() / 2, own.end());
+    const double med = std::max(0.01, own[own.size() / 2]);
+    for (int i = 1; i < M; ++i)
+      if (resid[i] > 0.08 && resid[i] > s.divergence_factor * med) {
+        Stretch st;
+        st.first = a;
+        st.poses.assign(Q.begin(), Q.begin() + i);
+        st.residual.assign(resid.begin(), resid.begin() + i);
+        st.confidence.assign(conf.begin(), conf.begin() + i);
+        st.points.assign(pts.begin(), pts.begin() + i);
+        st.residual[0] = 0.0;
+        st.confidence[0] = 1.0;
+        st.failed_frame = a + i;
+        st.error = "tracking diverged at frame " + std::to_string(a + i) + ": the image residual exploded (" +
+                   std::to_string(resid[i]) + ", median " + std::to_string(med) + ") in the interval solve";
+        return st;
       }
   }
   Stretch out;

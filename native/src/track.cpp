@@ -58,7 +58,8 @@ const std::vector<VisiblePoint>& PointSampler::contour(const Model& model, const
   raster_.render(model, data, small);
   all_.clear();
   const int W = raster_.width(), H = raster_.height();
-  auto background = [&](int x, int y) { return x < 0 || y < 0 || x >= W || y >= H || raster_.label_at(x, y) < 0; };
+  // outside the z-buffer is not background: a body cut by the frame edge has no outline there
+  auto background = [&](int x, int y) { return x >= 0 && y >= 0 && x < W && y < H && raster_.label_at(x, y) < 0; };
   for (int y = raster_.y0; y < raster_.y1; ++y)
     for (int x = raster_.x0; x < raster_.x1; ++x) {
       if (raster_.label_at(x, y) < 0) continue;
@@ -423,6 +424,7 @@ TrackResult track(const TrackInput& in, const TrackSettings& settings, const Pro
   int longest = 2;
   for (std::size_t i = 1; i < keys.size(); ++i) longest = std::max(longest, keys[i] - keys[i - 1] + 1);
   clip.reserve(std::size_t(longest) + 3);
+  if (in.silhouette) in.silhouette->reserve(std::size_t(longest) + 3);
 
   FrameTracker tracker(model, settings);
   bool cancelled = false;

@@ -217,10 +217,10 @@ def sole_heights(context, obj, frames):
         heel.z = toe.z = 0.0  # armature space: the floor the character stands on at rest
         to_bone = bone.matrix_local.inverted()
         soles[b] = [to_bone @ heel.lerp(toe, u) for u in np.linspace(0.0, 1.0, 6)]
-    base = obj.matrix_world.translation.z
     out = []
     for f in frames:
         scene.frame_set(int(f))
+        base = float(obj.get("reenact_floor_z", obj.matrix_world.translation.z))  # the placement, not a shift
         out.append(min((obj.matrix_world @ (obj.pose.bones[b].matrix @ Vector(p))).z
                        for b, pts in soles.items() for p in pts) - base)
     return np.array(out)
