@@ -246,12 +246,15 @@ def test_risky_calls_never_crash(case, clips):
 
 # -- the tracker: divergence, corrupt frames, cancel --------------------------------------
 
-@pytest.mark.parametrize("mode,keys", [("forward", (0,)), ("full", (0, 7)), ("paper", (0, 7))])
+@pytest.mark.parametrize("mode,keys", [("forward", (0,)), ("full", (0, 7)), ("paper", (0, 7)),
+                                       ("interpolate", (0, 7))])
 def test_divergence_stops_names_the_frame_keeps_solved(model, clips, mode, keys):
     clip = n.Clip(clips["noisy"], levels=3)
     kf = {k: pose_at(model, k) for k in keys}
     settings = {"pyramid_levels": 3}
-    if mode != "forward":
+    if mode == "interpolate":  # the full solve from the keyframes' interpolation, no tracked pass
+        settings["interval_start"] = "interpolate"
+    elif mode != "forward":
         settings["mode"] = mode
     r = n.track(model, clip, camera(), kf, settings=settings, last_frame=7)
     assert r["status"] == "diverged", r["error"]

@@ -131,6 +131,26 @@ def test_cancel_from_progress_returns_frames_done(scene):
     assert r["solved"].tolist() == [True] * 5 + [False] * 5
 
 
+@pytest.mark.parametrize("start", ["interpolate", "auto"])
+def test_interval_solve_reports_progress_and_cancels(scene, start):
+    # an interval solved from its keyframes' interpolation: no frame-to-frame pass polls, the
+    # joint solve itself must (progress bar, Esc)
+    model, cam, pattern, truth = scene
+    seen = []
+    keys = {0: truth[0], 9: truth[9]}
+    settings = dict(SETTINGS, interval_start=start)
+    r = N.track(model, N.Clip(pattern), cam, keys, settings=settings, progress=lambda f, res: seen.append(f) or True)
+    assert r["status"] == "ok", r["error"]
+    assert set(range(1, 10)) <= set(seen)
+    calls = []
+    r = N.track(model, N.Clip(pattern), cam, keys, settings=settings,
+                progress=lambda f, res: calls.append(f) or len(calls) < 3)
+    assert r["status"] == "cancelled"
+    assert r["solved"][0] and r["solved"][9]  # the keyframes stay
+    if start == "interpolate":  # nothing half-solved in between (auto may keep its tracked frames done)
+        assert not r["solved"][1:9].any()
+
+
 def test_exception_in_progress_stops_and_is_raised(scene):
     model, cam, pattern, truth = scene
 

@@ -722,14 +722,17 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
     const double med = std::max(0.01, own[own.size() / 2]);
     for (int i = 1; i < M; ++i)
       if (resid[i] > 0.08 && resid[i] > s.divergence_factor * med) {
-        Stretch st;
-        st.first = a;
-        st.poses.assign(Q.begin(), Q.begin() + i);
-        st.residual.assign(resid.begin(), resid.begin() + i);
-        st.confidence.assign(conf.begin(), conf.begin() + i);
-        st.points.assign(pts.begin(), pts.begin() + i);
-        st.residual[0] = 0.0;
-        st.confidence[0] = 1.0;
+        // the joint solve saw the broken frames too: the frames before the break are tracked
+        // again, frame to frame from the keyframe, and the interval ends at the break
+        Stretch st = i > 1 ? track_sequence(in, s, tracker, a, a + i - 1, Ka, before_a, poll) : Stretch();
+        if (i <= 1) {
+          st.first = a;
+          st.poses = {Ka};
+          st.residual = {0.0};
+          st.confidence = {1.0};
+          st.points = {0};
+        }
+        if (st.cancelled || st.failed_frame >= 0) return st;
         st.failed_frame = a + i;
         st.error = "tracking diverged at frame " + std::to_string(a + i) + ": the image residual exploded (" +
                    std::to_string(resid[i]) + ", median " + std::to_string(med) + ") in the interval solve";
