@@ -50,6 +50,17 @@ Pose blend(const Model& model, const Pose& a, const Pose& b, double w) {
   return integrate(model, a, w * difference(model, a, b));
 }
 
+// An interval's result that holds only its first keyframe (cancelled, or stopped at once).
+Stretch keyframe_only(int a, const Pose& Ka) {
+  Stretch st;
+  st.first = a;
+  st.poses = {Ka};
+  st.residual = {0.0};
+  st.confidence = {1.0};
+  st.points = {0};
+  return st;
+}
+
 // Photometric pair term between frames t (points sampled visible at Q_t) and t + 1:
 //   r_i = I_{t+1}(pi_{t+1}(p_i(Q_{t+1}))) - I_t(pi_t(p_i(Q_t)))
 // with rows for both poses. Accumulates into the band (blocks at local indices i, i + 1).
@@ -345,12 +356,7 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
   try {
     return solve_interval_chosen(in, s, tracker, a, b, Ka, Kb, before_a, poll);
   } catch (const std::exception& e) {  // a frame the joint solve could not read: the interval stops
-    Stretch st;
-    st.first = a;
-    st.poses = {Ka};
-    st.residual = {0.0};
-    st.confidence = {1.0};
-    st.points = {0};
+    Stretch st = keyframe_only(a, Ka);
     st.failed_frame = a + 1;
     st.error = e.what();
     st.read_error = true;
@@ -504,12 +510,7 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
     // Progress (every frame of the interval, each iteration) and Esc.
     for (int i = 1; i < M && poll; ++i)
       if (!poll(a + i, resid[i])) {
-        Stretch st;
-        st.first = a;
-        st.poses = {Ka};
-        st.residual = {0.0};
-        st.confidence = {1.0};
-        st.points = {0};
+        Stretch st = keyframe_only(a, Ka);
         st.cancelled = true;
         return st;
       }
@@ -724,14 +725,7 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
       if (resid[i] > 0.08 && resid[i] > s.divergence_factor * med) {
         // the joint solve saw the broken frames too: the frames before the break are tracked
         // again, frame to frame from the keyframe, and the interval ends at the break
-        Stretch st = i > 1 ? track_sequence(in, s, tracker, a, a + i - 1, Ka, before_a, poll) : Stretch();
-        if (i <= 1) {
-          st.first = a;
-          st.poses = {Ka};
-          st.residual = {0.0};
-          st.confidence = {1.0};
-          st.points = {0};
-        }
+        Stretch st = i > 1 ? track_sequence(in, s, tracker, a, a + i - 1, Ka, before_a, poll) : keyframe_only(a, Ka);
         if (st.cancelled || st.failed_frame >= 0) return st;
         st.failed_frame = a + i;
         st.error = "tracking diverged at frame " + std::to_string(a + i) + ": the image residual exploded (" +

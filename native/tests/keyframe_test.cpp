@@ -29,6 +29,22 @@ Pose swing(const Model& m, double t, double T = 20) {
   return p;
 }
 
+// Mean over the first F frames of the per-frame landmark error against the truth.
+double mean_landmark_error(const Model& m, const Camera& cam, const std::vector<Pose>& poses,
+                           const std::vector<Pose>& truth, int F) {
+  double e = 0;
+  for (int t = 0; t < F; ++t) e += landmark_px_error(m, cam, poses[t], truth[t]) / F;
+  return e;
+}
+
+// The keyframes' interpolation between truth[0] and truth[F - 1].
+std::vector<Pose> interpolated(const Model& m, const std::vector<Pose>& truth, int F) {
+  std::vector<Pose> out;
+  for (int t = 0; t < F; ++t)
+    out.push_back(integrate(m, truth[0], (double(t) / (F - 1)) * difference(m, truth[0], truth[F - 1])));
+  return out;
+}
+
 struct TrackRun {
   std::vector<double> err;
   TrackResult r;
@@ -161,14 +177,8 @@ TEST(keyframe, diverged_start_falls_back_to_interpolation_and_is_refined) {
   in.cameras = {cam};
   in.keyframes[0] = truth[0];
   in.keyframes[F - 1] = truth[F - 1];
-  auto mean_err = [&](const std::vector<Pose>& poses) {
-    double e = 0;
-    for (int t = 0; t < F; ++t) e += landmark_px_error(m, cam, poses[t], truth[t]) / F;
-    return e;
-  };
-  std::vector<Pose> interp;
-  for (int t = 0; t < F; ++t)
-    interp.push_back(integrate(m, truth[0], (double(t) / (F - 1)) * difference(m, truth[0], truth[F - 1])));
+  auto mean_err = [&](const std::vector<Pose>& poses) { return mean_landmark_error(m, cam, poses, truth, F); };
+  const std::vector<Pose> interp = interpolated(m, truth, F);
   TrackSettings s;
   s.points_per_pixel = 0.25;
   s.max_root_step = 1e-4;  // every frame-to-frame step now counts as divergence
@@ -279,14 +289,8 @@ TEST(keyframe, outline_term_tracks_a_dark_figure) {
   TrackSettings s;
   s.points_per_pixel = 0.25;
   s.interval_start = IntervalStart::Interpolate;
-  auto mean_err = [&](const std::vector<Pose>& poses) {
-    double e = 0;
-    for (int t = 0; t < F; ++t) e += landmark_px_error(m, cam, poses[t], truth[t]) / F;
-    return e;
-  };
-  std::vector<Pose> interp;
-  for (int t = 0; t < F; ++t)
-    interp.push_back(integrate(m, truth[0], (double(t) / (F - 1)) * difference(m, truth[0], truth[F - 1])));
+  auto mean_err = [&](const std::vector<Pose>& poses) { return mean_landmark_error(m, cam, poses, truth, F); };
+  const std::vector<Pose> interp = interpolated(m, truth, F);
   const TrackResult plain = track(in, s);
   in.silhouette = &fg;
   const TrackResult outlined = track(in, s);
