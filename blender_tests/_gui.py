@@ -97,3 +97,32 @@ def run_checks(module, state):
     if state.get("exit"):
         os._exit(int(state["exit"]))
     bpy.ops.wm.quit_blender()
+
+
+def assert_sidebar_drawn(test, state, shot, panels):
+    """The Reenact panels themselves were drawn (not only some sidebar: another tab, or blank)
+    and the sidebar in the screenshot is not flat."""
+    test.assertEqual(state["drawn"], set(panels))
+    n, var = sidebar_variance(shot, state["ui_rect"])
+    test.assertGreater(n, 100)
+    test.assertGreater(var, 1e-3, "the Reenact sidebar looks blank")
+
+
+def start(module, cases, state, setup, then, first_interval):
+    """The GUI test's entry: its cases registered under `module` (the timer runs after Blender
+    has reset __main__), `setup()` run with any error kept for the checks, then `then` on a
+    timer once the window exists."""
+    import types
+
+    sys.modules[module] = types.ModuleType(module)
+    for name, case in cases.items():
+        setattr(sys.modules[module], name, case)
+    try:
+        setup()
+    except Exception as exc:  # noqa: BLE001 - reported by the test cases
+        import traceback
+
+        traceback.print_exc()
+        state["error"] = repr(exc)
+    bpy.app.timers.register(then, first_interval=first_interval)
+

@@ -237,11 +237,7 @@ class ClipEditorScreenshot(unittest.TestCase):
 
     def test_reenact_panels_drawn(self):
         self.assertNotIn("error", STATE, STATE.get("error"))
-        # the Reenact panels themselves were drawn, not only some sidebar (another tab, or blank)
-        self.assertEqual(STATE["drawn"], set(CLIP_PANELS))
-        n, var = _gui.sidebar_variance(SHOT, STATE["ui_rect"])
-        self.assertGreater(n, 100)
-        self.assertGreater(var, 1e-3, "the Reenact sidebar looks blank")
+        _gui.assert_sidebar_drawn(self, STATE, SHOT, CLIP_PANELS)
 
 
 def _relaunch_with_event_simulation():
@@ -258,18 +254,7 @@ def _relaunch_with_event_simulation():
 
 
 if __name__ == "__main__":
-    import types
-
     if not bpy.app.use_event_simulate:
         _relaunch_with_event_simulation()
 
-    sys.modules[MODULE] = types.ModuleType(MODULE)
-    sys.modules[MODULE].ClipEditorScreenshot = ClipEditorScreenshot
-    try:
-        _setup()
-    except Exception as exc:  # noqa: BLE001
-        import traceback
-
-        traceback.print_exc()
-        STATE["error"] = repr(exc)
-    bpy.app.timers.register(_arrange, first_interval=0.5)
+    _gui.start(MODULE, {"ClipEditorScreenshot": ClipEditorScreenshot}, STATE, _setup, _arrange, 0.5)

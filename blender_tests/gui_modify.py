@@ -115,11 +115,7 @@ class ModifyGui(unittest.TestCase):
     def test_screenshot_with_the_panel(self):
         self.assertIsNone(STATE.get("error"))
         self.assertTrue(os.path.getsize(SHOT) > 10000)
-        # the Modify Motion panel itself was drawn, not only some sidebar
-        self.assertEqual(STATE["drawn"], {"REENACT_PT_modify"})
-        n, var = _gui.sidebar_variance(SHOT, STATE["ui_rect"])
-        self.assertGreater(n, 100)
-        self.assertGreater(var, 1e-3, "the Reenact sidebar looks blank")
+        _gui.assert_sidebar_drawn(self, STATE, SHOT, {"REENACT_PT_modify"})
 
 
 def _run_checks():
@@ -127,10 +123,6 @@ def _run_checks():
 
 
 if __name__ == "__main__":
-    import types
-
-    sys.modules[MODULE] = types.ModuleType(MODULE)
-    sys.modules[MODULE].ModifyGui = ModifyGui
     if WALK is None:
         print("reenact: ../shared/data/mocap/bandai_dataset-1_walk_normal_001.bvh absent, skipping")
         STATE["error"] = "skip"
@@ -138,14 +130,6 @@ if __name__ == "__main__":
         class Skipped(unittest.TestCase):
             def test_skipped(self):
                 self.skipTest("../shared/data/mocap/bandai_dataset-1_walk_normal_001.bvh absent")
-        sys.modules[MODULE].ModifyGui = Skipped
-        bpy.app.timers.register(lambda: _run_checks(), first_interval=0.5)
+        _gui.start(MODULE, {"ModifyGui": Skipped}, STATE, lambda: None, _run_checks, 0.5)
     else:
-        try:
-            _setup()
-        except Exception as exc:  # noqa: BLE001
-            import traceback
-
-            traceback.print_exc()
-            STATE["error"] = repr(exc)
-        bpy.app.timers.register(_run_operator, first_interval=1.0)
+        _gui.start(MODULE, {"ModifyGui": ModifyGui}, STATE, _setup, _run_operator, 1.0)

@@ -87,11 +87,7 @@ class ScenePanelsScreenshot(unittest.TestCase):
 
     def test_sidebar_not_blank(self):
         self.assertNotIn("error", STATE, STATE.get("error"))
-        # the Reenact panels themselves were drawn, not only some sidebar
-        self.assertEqual(STATE["drawn"], {"REENACT_PT_library", "REENACT_PT_schedule"})
-        n, var = _gui.sidebar_variance(SHOT, STATE["ui_rect"])
-        self.assertGreater(n, 100)
-        self.assertGreater(var, 1e-3, "the Reenact sidebar looks blank")
+        _gui.assert_sidebar_drawn(self, STATE, SHOT, {"REENACT_PT_library", "REENACT_PT_schedule"})
 
 
 def _run_checks():
@@ -99,15 +95,4 @@ def _run_checks():
 
 
 if __name__ == "__main__":
-    import types
-
-    sys.modules[MODULE] = types.ModuleType(MODULE)
-    sys.modules[MODULE].ScenePanelsScreenshot = ScenePanelsScreenshot
-    try:
-        _setup()
-    except Exception as exc:  # noqa: BLE001
-        import traceback
-
-        traceback.print_exc()
-        STATE["error"] = repr(exc)
-    bpy.app.timers.register(_restore, first_interval=1.0)
+    _gui.start(MODULE, {"ScenePanelsScreenshot": ScenePanelsScreenshot}, STATE, _setup, _restore, 1.0)
