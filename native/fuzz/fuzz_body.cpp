@@ -19,37 +19,13 @@
 #include "reenact/collision.hpp"
 #include "reenact/visibility.hpp"
 
+#include "fuzz_input.hpp"
+
 using namespace reenact;
 
 namespace {
 
-// Reads the fuzz input as a stream of numbers. Doubles come raw (any bit pattern: NaN, inf,
-// denormals) or as a small byte scaled into a plausible range, so the fuzzer reaches both
-// the checks and the code behind them.
-struct Input {
-  const std::uint8_t* p;
-  std::size_t n;
-  std::uint8_t byte() {
-    if (!n) return 0;
-    --n;
-    return *p++;
-  }
-  double raw() {
-    double v = 0;
-    if (n >= sizeof v) {
-      std::memcpy(&v, p, sizeof v);
-      p += sizeof v;
-      n -= sizeof v;
-    }
-    return v;
-  }
-  double num(double lo, double hi) {
-    const std::uint8_t mode = byte();
-    if (mode < 16) return raw();  // anything at all
-    return lo + (hi - lo) * (byte() / 255.0);
-  }
-  int small(int lo, int hi) { return lo + byte() % (hi - lo + 1); }
-};
+using reenact_fuzz::Input;
 
 Model g_model = standard_human();
 

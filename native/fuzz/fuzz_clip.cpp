@@ -19,27 +19,15 @@
 
 #include "reenact/frames.hpp"
 
+#include "fuzz_input.hpp"
+
 using namespace reenact;
 
 namespace {
 
 std::string g_path;
 
-struct Input {
-  const std::uint8_t* p;
-  std::size_t n;
-  std::uint8_t byte() {
-    if (!n) return 0;
-    --n;
-    return *p++;
-  }
-  int i32() {
-    std::uint32_t v = 0;
-    for (int k = 0; k < 4; ++k) v = (v << 8) | byte();
-    return static_cast<int>(v);
-  }
-  int small(int lo, int hi) { return lo + byte() % (hi - lo + 1); }
-};
+using reenact_fuzz::Input;
 
 }  // namespace
 
