@@ -50,6 +50,20 @@ Pose blend(const Model& model, const Pose& a, const Pose& b, double w) {
   return integrate(model, a, w * difference(model, a, b));
 }
 
+// Tukey biweight weights of r[0..n) at scale k, into w, and their robust cost (k^2/6 for an
+// outlier): the pair and anchor terms' loss.
+double tukey(const VecX& r, int n, double k, VecX& w) {
+  double cost = 0;
+  const double k2 = k * k / 6.0;
+  for (int i = 0; i < n; ++i) {
+    const double u = r[i] / k;
+    const bool in = std::abs(u) < 1;
+    w[i] = in ? (1 - u * u) * (1 - u * u) : 0.0;
+    cost += in ? k2 * (1 - std::pow(1 - u * u, 3)) : k2;
+  }
+  return cost;
+}
+
 // An interval's result that holds only its first keyframe (cancelled, or stopped at once).
 Stretch keyframe_only(int a, const Pose& Ka) {
   Stretch st;
@@ -117,13 +131,9 @@ struct PairTerm {
     r.conservativeResize(n);
     w.conservativeResize(n);
     if (k_tukey < 0) k_tukey = s.robust_scale * std::max(robust_weights(r, n, s.robust_scale, w), s.robust_floor);
-    double cost = 0, sw = 0, swr = 0;
+    double cost = tukey(r, n, k_tukey, w), sw = 0, swr = 0;
     const double k2 = k_tukey * k_tukey / 6.0;
     for (int i = 0; i < n; ++i) {
-      const double u = r[i] / k_tukey;
-      const bool in = std::abs(u) < 1;
-      w[i] = in ? (1 - u * u) * (1 - u * u) : 0.0;
-      cost += in ? k2 * (1 - std::pow(1 - u * u, 3)) : k2;
       sw += w[i];
       swr += w[i] * r[i] * r[i];
       inliers += w[i] > 0.1;
@@ -212,15 +222,8 @@ struct AnchorTerm {
     w.conservativeResize(n);
     if (n < 8) return 0.0;
     if (k_tukey < 0) k_tukey = s.robust_scale * std::max(robust_weights(r, n, s.robust_scale, w), s.robust_floor);
-    double cost = 0;
-    const double k2 = k_tukey * k_tukey / 6.0;
-    for (int i = 0; i < n; ++i) {
-      const double u = r[i] / k_tukey;
-      const bool in = std::abs(u) < 1;
-      w[i] = in ? (1 - u * u) * (1 - u * u) : 0.0;
-      cost += in ? k2 * (1 - std::pow(1 - u * u, 3)) : k2;
-    }
-    cost += k2 * (cap - n);
+    double cost = tukey(r, n, k_tukey, w);
+    cost += k_tukey * k_tukey / 6.0 * (cap - n);
     if (with_rows) {
       A.resize(n, model.nv);
       gradient_rows(cam, model, d, seg.head(n), pw.topRows(n), ex.head(n), ey.head(n), A);

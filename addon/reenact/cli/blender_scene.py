@@ -15,7 +15,7 @@ def _say(msg):
     print(f"reenact: {msg}", flush=True)
 
 
-def _save_atomic(path):
+def save_atomic(path):
     tmp = os.path.join(os.path.dirname(os.path.abspath(path)), f".{os.path.basename(path)}.{os.getpid()}.tmp.blend")
     try:
         bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False, relative_remap=True)
@@ -51,7 +51,7 @@ def compose(scene_path, out_blend):
 
     t0 = time.monotonic()
     summary = comp.compose_file(scene_path)
-    _save_atomic(out_blend)
+    save_atomic(out_blend)
     summary["seconds"] = time.monotonic() - t0
     summary["blend"] = out_blend
     return summary
@@ -109,15 +109,12 @@ def render(source, out_dir, a, b, samples, width, height):
             "samples": scene.cycles.samples, "denoising": scene.cycles.use_denoising}
 
 
-def main():
-    argv = sys.argv[sys.argv.index("--") + 1:]
-    job, result_path = argv[0], argv[3]
+def run_and_report(job, result_path):
+    """Run `job()` (a dict back) inside Blender and leave its outcome where the CLI reads it:
+    {"ok": true, ...} or {"ok": false, "error": one line}; exit 0 or 2. Tracebacks only with
+    REENACT_DEBUG."""
     try:
-        if job == "compose":
-            result = compose(argv[1], argv[2])
-        else:
-            a, b, samples, w, h = (int(x) for x in argv[4:9])
-            result = render(argv[1], argv[2], a, b, samples, w, h)
+        result = job()
         result["ok"] = True
     except Exception as exc:  # noqa: BLE001 - reported as one line by the CLI
         import traceback
@@ -128,6 +125,15 @@ def main():
     with open(result_path, "w") as f:
         json.dump(result, f)
     sys.exit(0 if result["ok"] else 2)
+
+
+def main():
+    argv = sys.argv[sys.argv.index("--") + 1:]
+    job, result_path = argv[0], argv[3]
+    if job == "compose":
+        run_and_report(lambda: compose(argv[1], argv[2]), result_path)
+    a, b, samples, w, h = (int(x) for x in argv[4:9])
+    run_and_report(lambda: render(argv[1], argv[2], a, b, samples, w, h), result_path)
 
 
 if __name__ == "__main__":  # run by `blender --python`; importable for tests

@@ -13,6 +13,8 @@ import time
 import bpy
 import numpy as np
 
+from reenact.cli import blender_scene
+
 
 def _say(msg):
     print(f"reenact: demo: {msg}", flush=True)
@@ -406,9 +408,7 @@ def run_job(job, job_path="<job>"):
         scene.render.fps = max(1, int(round(scene.render.fps / r["frame_step"])))
     scene.cycles.max_bounces = 4
     scene.render.film_transparent = False
-    tmp = os.path.join(os.path.dirname(job["blend"]), f".demo.{os.getpid()}.tmp.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False)
-    os.replace(tmp, job["blend"])
+    blender_scene.save_atomic(job["blend"])
     report["timings"] = t
     report["frames"] = [scene.frame_start, scene.frame_end]
     report["fps"] = scene.render.fps
@@ -417,16 +417,4 @@ def run_job(job, job_path="<job>"):
 
 
 if __name__ == "__main__":
-    result_file = sys.argv[sys.argv.index("--") + 2]
-    try:
-        result = main()
-        result["ok"] = True
-    except Exception as exc:  # noqa: BLE001 - one line to the CLI
-        import traceback
-
-        if os.environ.get("REENACT_DEBUG"):
-            traceback.print_exc()
-        result = {"ok": False, "error": str(exc).splitlines()[0] if str(exc) else type(exc).__name__}
-    with open(result_file, "w") as f:
-        json.dump(result, f)
-    sys.exit(0 if result["ok"] else 2)
+    blender_scene.run_and_report(main, sys.argv[sys.argv.index("--") + 2])
