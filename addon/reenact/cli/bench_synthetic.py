@@ -591,6 +591,13 @@ def run_synthetic(args):
     frames = _parse_frames(args.frames)
     W, H = _parse_resolution(args.resolution)
     az, el, dist = _parse_camera(args.camera)
+    # --settings checked before any rendering (a typo must not cost a cold render)
+    settings = tracker_settings(args)
+    if settings and not args.no_tracker and tracker_available() is not None:
+        known = tracker_available().default_track_settings()
+        unknown = sorted(set(settings) - set(known))
+        if unknown:
+            raise ReenactError(f"--settings: unknown tracker setting {unknown[0]!r} (known: {', '.join(sorted(known))})")
     if args.lens <= 1:
         raise ReenactError(f"--lens {args.lens}: must be a focal length in mm")
     motion = prepare_motion(args.bvh, args.mapping, args.fps, frames)
