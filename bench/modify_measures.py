@@ -5,9 +5,10 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "addon"))
+_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[:0] = [os.path.join(_root, "addon"), _root]
 
-from reenact.cli import bench_modify  # noqa: E402
+from bench import bench_modify  # noqa: E402
 
 parser = argparse.ArgumentParser(description=__doc__)
 bench_modify.add_arguments(parser)

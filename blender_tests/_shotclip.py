@@ -87,7 +87,7 @@ def place_camera(scene):
 def make_clip(robot):
     """Render (or reuse) the clip of `robot` doing the known motion. Returns (path, truth poses
     {frame: pose})."""
-    from reenact import ops_model
+    from reenact.ops import model as ops_model
 
     os.makedirs(OUT, exist_ok=True)
     path = os.path.join(OUT, "walk.mp4")

@@ -19,7 +19,7 @@ SHOT = os.path.join(_harness.OUT, "gui_clip_editor.png")            # sidebar sc
 SHOT_TOP = os.path.join(_harness.OUT, "gui_clip_editor_top.png")    # sidebar top: model, alignment
 README_COPY = os.path.join(_harness.ROOT, "out", "screenshots", "clip_editor.png")
 STATE = {}
-# the Clip Editor sidebar's Reenact tab, top to bottom (addon/reenact/ui.py)
+# the Clip Editor sidebar's Reenact tab, top to bottom (addon/reenact/ui/panels.py)
 CLIP_PANELS = ("REENACT_PT_clip_status", "REENACT_PT_clip_model", "REENACT_PT_clip_align",
                "REENACT_PT_clip_constraints", "REENACT_PT_clip_track")
 
@@ -27,7 +27,7 @@ CLIP_PANELS = ("REENACT_PT_clip_status", "REENACT_PT_clip_model", "REENACT_PT_cl
 def _setup():
     """The artist's session: clip loaded, scene from the clip, robot model aligned at frame 1."""
     import test_workflow as tw
-    from reenact import ops_model
+    from reenact.ops import model as ops_model
 
     bpy.context.preferences.view.show_splash = False  # runs before Blender opens the splash
     STATE["drawn"] = _gui.record_draws(*(getattr(bpy.types, name) for name in CLIP_PANELS))
@@ -190,7 +190,7 @@ def _shoot_top():
 
 
 def _shoot():
-    from reenact import overlay
+    from reenact.ui import overlay
 
     STATE["overlay_draws"] = overlay.draws  # the camera view drew the actor's floor contact
     try:

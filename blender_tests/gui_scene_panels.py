@@ -21,7 +21,7 @@ STATE = {}
 
 
 def _setup():
-    from reenact import compose
+    from reenact.blender import compose
 
     bpy.context.preferences.view.show_splash = False
     STATE["summary"] = compose.compose_file(os.path.join(SAMPLE, "scene.toml"))
@@ -44,7 +44,7 @@ def _setup():
     STATE["area"] = area
     # Reenact must be the sidebar's active tab for the first redraw (as gui_clip_editor does)
     STATE["restore_sidebar"] = _gui.hide_builtin_sidebar('VIEW_3D', "REENACT_PT_gui_scene_placeholder")
-    from reenact import ops_library, ops_schedule
+    from reenact.ops import library as ops_library, schedule as ops_schedule
     STATE["drawn"] = _gui.record_draws(ops_library.REENACT_PT_library, ops_schedule.REENACT_PT_schedule)
 
 

@@ -11,7 +11,8 @@ import _harness  # noqa: E402
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-from reenact import action_bvh, library, ops_model  # noqa: E402
+from reenact.blender import action_bvh, library
+from reenact.ops import model as ops_model  # noqa: E402
 from reenact.core import bvh as B  # noqa: E402
 from reenact.core import trackjob  # noqa: E402
 

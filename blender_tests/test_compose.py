@@ -15,7 +15,7 @@ import _harness  # noqa: E402
 import bpy  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
-from reenact import compose  # noqa: E402
+from reenact.blender import compose  # noqa: E402
 from reenact.core import schedule as sch  # noqa: E402
 from reenact.core import scene_file as sf  # noqa: E402
 
@@ -177,7 +177,7 @@ class RigFromBlend(unittest.TestCase):
         bpy.context.scene.collection.objects.link(stray)
         bpy.data.libraries.write(os.path.join(d, "rigs.blend"), {rig, body, skin, stray}, fake_user=True)
         acts = C.make_actions()
-        from reenact import library
+        from reenact.blender import library
         for a in acts.values():
             library.save_action(a, os.path.join(d, "acts.blend"))
         with open(os.path.join(d, "p.schedule"), "w") as f:

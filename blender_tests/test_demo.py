@@ -1,4 +1,4 @@
-"""The demo's Blender side (cli/demo_blender.py) on the monster_and_heroine sample, cheaply: the
+"""The demo's Blender side (jobs/demo_blender.py) on the monster_and_heroine sample, cheaply: the
 walk from the sample's vtest markers (keyframes interpolated: no tracking, no hit film), the
 keyframed fall and turn, then libraries -> compose -> looks -> bake -> potential-field chase ->
 foot contact -> interference -> saved .blend. No rendering (the full demo is `./reenact demo`)."""
@@ -30,7 +30,7 @@ def _scene_copy(scene_dir, out):
 
 
 def _job(out):
-    from reenact.cli import demo_steps as D
+    from demo import steps as D
     S = D.SCENE_DIR
     shot = D.walk_shot(os.path.join(S, "vtest_walk.align.json"), os.path.join(S, "vtest_walk.constraints.json"))
     walk = D.resample(D.interpolate(shot, 1, 22), 10.0)
@@ -64,8 +64,8 @@ class DemoPipeline(unittest.TestCase):
     def test_libraries_compose_chase_feet(self):
         if not os.path.exists(VTEST):
             self.skipTest("vtest.avi absent (Debian opencv-doc)")
-        from reenact import library
-        from reenact.cli import demo_blender
+        from reenact.blender import library
+        from jobs import demo_blender
         out = os.path.join(_harness.OUT, "demo")
         os.makedirs(out, exist_ok=True)
         job = _job(out)

@@ -30,11 +30,11 @@ def _world_vertices(obj):
 class DemoHumanBody(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        from reenact.cli import demo_body
+        from demo import body as demo_body
         if not demo_body.available():
             raise unittest.SkipTest(f"{demo_body.ZAE} absent (Debian package assimp-testmodels)")
-        from reenact import ops_model
-        from reenact.cli import demo_blender
+        from reenact.ops import model as ops_model
+        from jobs import demo_blender
         from reenact.core import trackjob
 
         bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -60,7 +60,7 @@ class DemoHumanBody(unittest.TestCase):
         self.assertFalse(body.hide_render)
         # the solids stay (the interference check's bodies) but do not render
         self.assertTrue(self.solids.hide_render)
-        from reenact import interference
+        from reenact.blender import interference
         self.assertTrue(interference._is_body_mesh(body))  # never taken for a prop
 
     def test_stands_on_the_floor_at_rest(self):
@@ -121,8 +121,9 @@ class GroundToFloor(unittest.TestCase):
     rig's sole line and then on the dressed mesh itself."""
 
     def test_soles_touch_the_floor_in_every_frame(self):
-        from reenact.cli import demo_body, demo_blender
-        from reenact import ops_model
+        from demo import body as demo_body
+        from jobs import demo_blender
+        from reenact.ops import model as ops_model
         from reenact.core import trackjob
 
         ctx = bpy.context  # (the scene of the class above: another rig stands elsewhere)

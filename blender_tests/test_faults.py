@@ -18,7 +18,7 @@ import _harness  # noqa: E402
 
 import bpy  # noqa: E402
 
-from reenact import library  # noqa: E402
+from reenact.blender import library  # noqa: E402
 from reenact.core.library import LibraryError, LibraryLock  # noqa: E402
 
 DIR = os.path.join(_harness.OUT, "faults")

@@ -11,7 +11,7 @@ import _harness  # noqa: E402
 
 import bpy  # noqa: E402
 
-from reenact import interference  # noqa: E402
+from reenact.blender import interference  # noqa: E402
 
 SPEED = 0.05  # metres a frame
 
@@ -135,7 +135,7 @@ class Interference(unittest.TestCase):
         # to frame 10): its own thighs interpenetrate on the way; at rest they are apart, and
         # the solids that touch at rest (pelvis and thighs, the neck in the chest) never count.
         from mathutils import Quaternion, Vector
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
         from reenact.core import trackjob
 
         rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "crosser")
@@ -158,7 +158,7 @@ class Interference(unittest.TestCase):
     def test_placement_check(self):
         """The check the viewport runs after a move (debounced; here called directly, since the
         depsgraph handler only acts with a screen)."""
-        from reenact import ops_schedule
+        from reenact.ops import schedule as ops_schedule
 
         hero = C.make_character("hero", (0, 1.0, 0), 0)
         C.make_character("monster", (0, 0, 0), 0)

@@ -25,7 +25,7 @@ def _load_walk():
 def _armature(name, motion, action_name):
     """An armature built from the BVH skeleton, each bone pointing at its (first) child as an
     artist's rig does, and an action playing `motion` on it (rebased onto the bones' rest)."""
-    from reenact import ops_modify
+    from reenact.ops import modify as ops_modify
     from reenact.core.motion import forward_kinematics, rebase
 
     skel = motion.skeleton
@@ -98,7 +98,7 @@ class Modify(unittest.TestCase):
         bpy.context.view_layer.objects.active = obj
 
     def test_action_round_trip(self):
-        from reenact import ops_modify
+        from reenact.ops import modify as ops_modify
 
         obj, act = _armature("walker", self.motion, "walk")
         back = ops_modify.motion_from_action(obj, act)
@@ -227,7 +227,7 @@ class Modify(unittest.TestCase):
         self.assertLess(np.linalg.norm(p[-1, :2] - m.root_translation[-1, :2]), 0.1)  # still arrives
 
     def test_join_a_keyframed_fall(self):
-        from reenact import ops_modify
+        from reenact.ops import modify as ops_modify
         from reenact.core import quat
         from reenact.core.warp import motion_from_keyframes
 
@@ -255,7 +255,7 @@ class Modify(unittest.TestCase):
             bpy.ops.reenact.join_action(action="no such action", frame=100)
 
     def test_fix_foot_contact_on_a_scheduled_character(self):
-        from reenact import schedule_nla
+        from reenact.blender import nla as schedule_nla
         from reenact.core import schedule as sch
         from reenact.core.foot_contact import inject_sliding
 
@@ -274,7 +274,7 @@ class Modify(unittest.TestCase):
     def test_move_to_floor_on_a_moved_scaled_rig(self):
         # The rig stands 0.5 m up at scale 2: the floor the artist types is a world height, so
         # the planted feet's ground comes out there in world space, not in armature units.
-        from reenact import ops_modify
+        from reenact.ops import modify as ops_modify
         from reenact.core.foot_contact import ground_height
 
         obj, act = _armature("walker", self.motion, "walk")
@@ -302,7 +302,7 @@ class MoveToFloorRobot(unittest.TestCase):
     joint, and its ankles stand a foot's height over the sole."""
 
     def test_soles_not_ankles_on_the_floor(self):
-        from reenact import ops_model, ops_modify
+        from reenact.ops import model as ops_model, modify as ops_modify
         from reenact.core import trackjob
 
         rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "robot_walker")

@@ -16,7 +16,7 @@ import _harness  # noqa: E402
 class ConstraintOverlay(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
         from reenact.core import trackjob
 
         cls.rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "overlay_actor",
@@ -31,11 +31,11 @@ class ConstraintOverlay(unittest.TestCase):
                                                         frame_end=b) == {'FINISHED'}
 
     def items(self, frame):
-        from reenact import overlay
+        from reenact.ui import overlay
         return {it["kind"]: it for it in overlay.constraint_overlay(self.rig, frame)}
 
     def test_rings_on_the_contact_points_lit_in_range(self):
-        from reenact import overlay
+        from reenact.ui import overlay
         got = self.items(7)
         self.assertEqual(set(got), {'FLOOR_CONTACT', 'FOOT_PLANT', 'STRAIGHT_WALK'})
         floor, plant = got['FLOOR_CONTACT'], got['FOOT_PLANT']
@@ -81,7 +81,7 @@ class ConstraintOverlay(unittest.TestCase):
         self.assertGreater(np.linalg.norm(after - before), 0.1)
 
     def test_nothing_for_disabled_or_non_robot(self):
-        from reenact import overlay
+        from reenact.ui import overlay
         c = self.rig.reenact.constraints[0]
         c.enabled = False
         try:

@@ -66,7 +66,7 @@ class Render(unittest.TestCase):
 
     def test_a_failed_frame_leaves_no_hidden_file(self):
         # in process: Blender "writes" a frame that is not a complete PNG (a full disk)
-        from reenact.cli import blender_scene
+        from jobs import blender_scene
 
         out = os.path.join(OUT, "failed")
         real = blender_scene._png_complete

@@ -12,7 +12,7 @@ import _harness  # noqa: E402
 
 import bpy  # noqa: E402
 
-from reenact import schedule_nla  # noqa: E402
+from reenact.blender import nla as schedule_nla  # noqa: E402
 from reenact.core import schedule as sch  # noqa: E402
 
 HERO = """# No.  Data   Option

@@ -52,7 +52,7 @@ class Shot:
 def build_shot():
     """Model + rendered clip, then the artist's setup: clip loaded, scene from the clip, the
     armature back at a wrong pose."""
-    from reenact import ops_model
+    from reenact.ops import model as ops_model
 
     fresh_scene()
     assert bpy.ops.reenact.add_robot_model(height=1.75) == {'FINISHED'}
@@ -76,7 +76,7 @@ def build_shot():
 def place_joint_markers(robot, clip, frame, noise_px=0.0, seed=0):
     """Clip Editor tracks named after joints at the truth's projections (as an artist clicks
     them), projected by Blender's own camera code (an independent check of our conversion)."""
-    from reenact import ops_model
+    from reenact.ops import model as ops_model
 
     scene = bpy.context.scene
     keep = ops_model.read_pose(robot)
@@ -99,7 +99,7 @@ def rough_pose(pose, seed=0, angle=0.15, offset=0.05):
     from reenact.core import quat
 
     rng = np.random.default_rng(seed)
-    from reenact import ops_model  # noqa: F401
+    from reenact.ops import model as ops_model  # noqa: F401
 
     names = [s for s in ("pelvis", "abdomen", "chest", "neck", "head", "upper_arm.L", "forearm.L", "hand.L",
                          "upper_arm.R", "forearm.R", "hand.R", "thigh.L", "shin.L", "foot.L", "thigh.R",
@@ -111,7 +111,7 @@ def rough_pose(pose, seed=0, angle=0.15, offset=0.05):
 
 
 def joint_error_mm(robot, pose, truth_pose):
-    from reenact import ops_model
+    from reenact.ops import model as ops_model
 
     a = ops_model.landmarks_armature(robot, pose)
     b = ops_model.landmarks_armature(robot, truth_pose)
@@ -156,7 +156,7 @@ class WorkflowBasics(unittest.TestCase):
         self.assertAlmostEqual(zmax, 1.6, delta=0.08)
         # the artist thickens a thigh: the tracker's model uses it
         pb["solid_radii_base"] = [0.2, 0.2]
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
         from reenact.core import trackjob
 
         model = trackjob.native_model(trackjob.model_spec(ops_model.model_description(robot)))
@@ -167,7 +167,7 @@ class WorkflowBasics(unittest.TestCase):
         fresh_scene()
         bpy.ops.reenact.add_robot_model(height=1.75, shoulder_width=0.5, leg_length=0.9)
         robot = bpy.context.active_object
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
 
         lm = ops_model.landmarks_armature(robot)
         self.assertAlmostEqual(np.linalg.norm(lm["left_shoulder"] - lm["right_shoulder"]), 0.5, delta=1e-3)
@@ -175,7 +175,7 @@ class WorkflowBasics(unittest.TestCase):
         self.assertAlmostEqual(leg, 0.9, delta=1e-3)
 
     def test_keyframe_mark_jump_remove(self):
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
 
         robot, clip = build_shot()
         scene = bpy.context.scene
@@ -193,7 +193,7 @@ class WorkflowBasics(unittest.TestCase):
         bpy.ops.ed.undo_push(message="test")
 
     def test_align_from_markers(self):
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
 
         robot, clip = build_shot()
         for frame in (1, _shotclip.FRAMES):
@@ -216,7 +216,7 @@ class WorkflowBasics(unittest.TestCase):
         self.assertEqual(len(robot.reenact.keyframes), 0)
 
     def test_joint_marker_picker_places_projection(self):
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
 
         robot, clip = build_shot()
         self.assertEqual(bpy.ops.reenact.add_joint_marker(joint="left_knee"), {'FINISHED'})
@@ -231,7 +231,7 @@ class WorkflowBasics(unittest.TestCase):
         self.assertAlmostEqual(co[1], ref.y, delta=1e-3)
 
     def test_scene_constraints_in_shot(self):
-        from reenact import ops_track
+        from reenact.ops import track as ops_track
 
         robot, clip = build_shot()
         bpy.context.scene.frame_set(1)
@@ -284,7 +284,7 @@ class MapRig(unittest.TestCase):
         return obj
 
     def test_map_and_pose(self):
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
 
         rig = self._mixamo()
         self.assertEqual(bpy.ops.reenact.map_rig(), {'FINISHED'})
@@ -318,7 +318,7 @@ class MapRig(unittest.TestCase):
 @unittest.skipUnless(native_tracker(), "native tracker (reenact._native.track) not built yet")
 class TrackActor(unittest.TestCase):
     def _aligned_shot(self):
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
 
         robot, clip = build_shot()
         scene = bpy.context.scene
@@ -333,7 +333,7 @@ class TrackActor(unittest.TestCase):
 
     def _curve_errors(self, robot, action):
         """Mean 3D joint error (mm) and root error (mm) of the Action against the known motion."""
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
 
         samples = ops_model.action_samples(robot, action)
         joints = [joint_error_mm(robot, samples[f]["pose"], Shot.truth[f]) for f in sorted(samples)]
@@ -380,7 +380,7 @@ class TrackActor(unittest.TestCase):
         self.assertLess(len(keyed), _shotclip.FRAMES)
 
     def test_retrack_subrange_replaces_only_it(self):
-        from reenact import ops_model
+        from reenact.ops import model as ops_model
 
         robot, clip = self._aligned_shot()
         bpy.ops.reenact.track_actor(save_library=False)
@@ -421,7 +421,7 @@ class CommandLine(unittest.TestCase):
         self.assertTrue(os.path.exists(lib))
 
     def test_track_files_json(self):
-        from reenact import ops_track
+        from reenact.ops import track as ops_track
         from reenact.core import shot as shotfmt
 
         robot, clip = self._shot()

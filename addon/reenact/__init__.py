@@ -9,7 +9,7 @@ bl_info = {
     "category": "Animation",
 }
 
-# The pure-Python parts (core/, cli/) import without bpy; only register() needs Blender.
+# core/ imports without bpy (pytest, the CLI); only register() needs Blender.
 try:
     import bpy  # noqa: F401
 except ImportError:  # plain Python: pytest, the CLI
@@ -18,15 +18,15 @@ except ImportError:  # plain Python: pytest, the CLI
 # Area modules, each ending with `classes = (...)` in Blender's style. Order matters: property
 # groups before the operators and panels that use them.
 _MODULE_NAMES = (
-    "prefs",
-    "props",
-    "ops_model",
-    "ops_track",
-    "ops_library",
-    "ops_schedule",
-    "ops_modify",
-    "overlay",
-    "ui",
+    "ui.prefs",
+    "ui.props",
+    "ops.model",
+    "ops.track",
+    "ops.library",
+    "ops.schedule",
+    "ops.modify",
+    "ui.overlay",
+    "ui.panels",
 )
 
 

@@ -5,7 +5,7 @@ import os
 import numpy as np
 import pytest
 
-from reenact.cli import bench_synthetic as BS
+from bench import bench_synthetic as BS
 from reenact.core import quat as Q
 from reenact.core import skeleton_map as SM
 

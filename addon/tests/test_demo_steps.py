@@ -1,4 +1,4 @@
-"""The demo's steps outside Blender (cli/demo_steps.py) on the sample scene's own files: the vtest
+"""The demo's steps outside Blender (demo/steps.py) on the sample scene's own files: the vtest
 alignment from the 2D joint markers, floor placement, resampling, retargeting, keyframed actions."""
 import json
 import os
@@ -14,7 +14,7 @@ VTEST = "/usr/share/doc/opencv-doc/examples/data/vtest.avi"
 
 
 def _steps():
-    from reenact.cli import demo_steps as D
+    from demo import steps as D
     return D
 
 

@@ -72,12 +72,12 @@ def sha256(path):
 
 def run_cli(*args, env=None, timeout=240, bootstrap=False):
     """The CLI as a subprocess. `bootstrap`: through the `./reenact` bash script (which checks
-    the Debian packages, then execs `/usr/bin/python3 -m reenact.cli` with PYTHONPATH=addon);
+    the Debian packages, then execs `/usr/bin/python3 -m cli` with PYTHONPATH=addon:ROOT);
     otherwise that exec directly, to skip ~1 s of package checks per case."""
     e = {k: v for k, v in os.environ.items() if k not in ("REENACT_DEBUG", "REENACT_VERBOSE")}
-    e.update(PYTHONPATH=os.path.join(ROOT, "addon"), PYTHONDONTWRITEBYTECODE="1")
+    e.update(PYTHONPATH=os.pathsep.join((os.path.join(ROOT, "addon"), ROOT)), PYTHONDONTWRITEBYTECODE="1")
     e.update(env or {})
-    cmd = [REENACT] if bootstrap else ["/usr/bin/python3", "-m", "reenact.cli"]
+    cmd = [REENACT] if bootstrap else ["/usr/bin/python3", "-m", "cli"]
     proc = subprocess.run(["nice", "-n", "10", *cmd, *map(str, args)], cwd=ROOT, env=e,
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=timeout)
     return proc.returncode, proc.stdout, proc.stderr

@@ -8,8 +8,9 @@ import os
 
 import bpy
 
-from reenact import library, ops_model
-from reenact.cli import demo_steps as D
+from reenact.blender import library
+from reenact.ops import model as ops_model
+from demo import steps as D
 from reenact.core import trackjob
 
 HEIGHT = 1.75  # the walker in scene.toml

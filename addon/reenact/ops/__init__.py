@@ -1,0 +1,1 @@
+"""Operators only: thin over blender/ and core/."""

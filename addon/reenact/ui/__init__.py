@@ -1,0 +1,1 @@
+"""Panels, properties, preferences and the viewport overlay."""

@@ -1,0 +1,1 @@
+"""./reenact bench kinds (plain Python; films rendered by bench/synthetic/film.py in Blender)."""

@@ -1,0 +1,182 @@
+"""`./reenact track`: the Track Actor button, headless.
+
+    ./reenact track SHOT.blend [--armature NAME] [--range A:B] [--library LIB.blend] [--no-save]
+        runs reenact.track_actor in Blender on the artist's saved setup (clip, robot model,
+        keyframes, scene constraints), saves the Action into SHOT.blend and the action library.
+    ./reenact track --clip VIDEO --alignment ALIGN.json [--constraints FILE] [--range A:B] [--json OUT]
+        the same for a shot described by files (format: reenact/core/shot.py), without Blender;
+        writes per-frame poses and 2D joint positions to JSON.
+"""
+import json
+import os
+import sys
+import time
+
+from cli.common import ROOT, ReenactError, blender_command, blender_env, ensure_built, log
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "track", help="track an actor: a saved shot .blend, or a clip + alignment file",
+        description="Track an actor in a film clip into per-frame robot-model poses. Either a .blend "
+                    "set up in Blender (clip, robot model, keyframes, scene constraints), or "
+                    "--clip VIDEO --alignment ALIGN.json (shot format: addon/reenact/core/shot.py).")
+    p.add_argument("shot", nargs="?", metavar="SHOT.blend", help="a .blend with the artist's setup")
+    p.add_argument("--armature", help="robot-model armature in SHOT.blend (default: the only one)")
+    p.add_argument("--range", dest="frame_range", metavar="A:B", help="frames to track (default: the scene's / shot's)")
+    p.add_argument("--library", metavar="LIB.blend", help="action library to save into (default: the preferences')")
+    p.add_argument("--no-save", action="store_true", help="do not write the Action back into SHOT.blend")
+    p.add_argument("--clip", metavar="VIDEO", help="the film clip (with --alignment)")
+    p.add_argument("--alignment", metavar="ALIGN.json", help="shot file: camera, keyframes or 2D joint markers")
+    p.add_argument("--constraints", metavar="FILE", help="scene constraints JSON, added to the shot's")
+    p.add_argument("--json", dest="json_out", metavar="OUT", help="write per-frame poses and 2D joints here")
+    return p
+
+
+def run(args):
+    if args.shot and (args.clip or args.alignment):
+        raise ReenactError("give either SHOT.blend or --clip VIDEO --alignment ALIGN.json, not both")
+    if args.shot:
+        return _run_blend(args)
+    if not args.clip and not args.alignment:
+        raise ReenactError("nothing to track: give SHOT.blend, or --clip VIDEO --alignment ALIGN.json")
+    return _run_files(args)
+
+
+# -- a shot described by files ------------------------------------------------------------------
+
+def _run_files(args):
+    from reenact.core import shot as shotfmt
+
+    if not args.clip:
+        raise ReenactError("--alignment needs --clip VIDEO")
+    if not args.alignment:
+        raise ReenactError(f"{args.clip}: --clip needs --alignment ALIGN.json (camera and keyframes)")
+    clip_path = os.path.abspath(args.clip)
+    # the video is checked first: a bad clip is named before anything else
+    if not os.path.isfile(clip_path):
+        raise ReenactError(f"{args.clip}: clip file not found")
+    ensure_built(quiet=True)
+    from reenact import native
+    from reenact.core import trackjob
+
+    try:
+        native.require()
+        trackjob.open_clip(clip_path)
+    except native.NativeMissing as exc:
+        raise ReenactError(str(exc)) from None
+    except (RuntimeError, ValueError, IndexError) as exc:
+        msg = str(exc).splitlines()[0]
+        raise ReenactError(msg if args.clip in msg or clip_path in msg else f"{args.clip}: {msg}") from None
+    if args.json_out and not os.path.isdir(os.path.dirname(os.path.abspath(args.json_out))):
+        raise ReenactError(f"{args.json_out}: the output folder does not exist")
+    try:
+        shot = shotfmt.load(args.alignment, clip=clip_path, constraints_path=args.constraints)
+        rng = shotfmt.parse_range(args.frame_range) if args.frame_range else None
+    except shotfmt.ShotError as exc:
+        raise ReenactError(str(exc)) from None
+
+    t0 = time.monotonic()
+    last = [0.0]
+
+    def progress(fraction, message):
+        now = time.monotonic()
+        if now - last[0] > 0.5 or fraction >= 1.0:
+            log(f"reenact: track {100 * fraction:5.1f}% {message}")
+            last[0] = now
+        return True
+
+    try:
+        result = trackjob.track(shot, rng, progress=progress)
+    except (ValueError, RuntimeError, IndexError) as exc:
+        msg = str(exc).splitlines()[0]
+        named = clip_path in msg or args.alignment in msg
+        raise ReenactError(msg if named else f"{args.alignment}: {msg}") from None
+    seconds = time.monotonic() - t0
+    frames = result["frames"]
+    res = [f["residual"] for f in frames if f["residual"] == f["residual"]]
+    summary = (f"tracked {len(frames)} frames ({frames[0]['frame']}-{frames[-1]['frame']}) in {seconds:.1f} s, "
+               f"status {result['status']}, mean residual {sum(res) / max(1, len(res)):.4g}" if frames
+               else f"no frames tracked, status {result['status']}")
+    if args.json_out:
+        out = {"reenact_track": 1, "clip": clip_path, "fps": shot.get("fps"),
+               "frame_range": [frames[0]["frame"], frames[-1]["frame"]] if frames else None,
+               "status": result["status"], "error": result["error"], "warnings": result.get("warnings", []),
+               "keyframes": result["keyframes"],
+               "settings": shot["settings"], "seconds": seconds, "frames": frames}
+        tmp = f"{args.json_out}.tmp{os.getpid()}"
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump(_finite(out), f, indent=1, allow_nan=False)
+            os.replace(tmp, args.json_out)
+        except OSError as exc:  # a full disk, a folder removed meanwhile
+            if os.path.exists(tmp):
+                os.remove(tmp)
+            raise ReenactError(f"{args.json_out}: writing failed ({exc.strerror}); "
+                               f"the previous file is unchanged") from None
+        summary += f"; wrote {args.json_out}"
+    print(f"reenact: {summary}")
+    if result["error"]:
+        log(f"reenact: warning: {result['error']}")
+    for w in result.get("warnings", []):
+        log(f"reenact: warning: {w}")
+    return 0 if frames and result["status"] in ("ok", "diverged") else 1
+
+
+def _finite(x):
+    """NaN/inf (unsolved frames' residuals) -> null, so the JSON is standard."""
+    if isinstance(x, float):
+        return x if x == x and abs(x) != float("inf") else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
+
+
+# -- a saved .blend -----------------------------------------------------------------------------
+
+def _run_blend(args):
+    path = os.path.abspath(args.shot)
+    if not os.path.isfile(path):
+        raise ReenactError(f"{args.shot}: file not found")
+    if not path.endswith(".blend"):
+        raise ReenactError(f"{args.shot}: expected a .blend (or use --clip VIDEO --alignment ALIGN.json)")
+    with open(path, "rb") as f:
+        magic = f.read(7)
+    # A .blend starts "BLENDER", or is gzip / zstd compressed; Blender itself only says "exit 1".
+    if not (magic.startswith(b"BLENDER") or magic[:2] == b"\x1f\x8b" or magic[:4] == b"\x28\xb5\x2f\xfd"):
+        raise ReenactError(f"{args.shot}: not a readable .blend file (corrupt or another format)")
+    if args.frame_range:
+        from reenact.core import shot as shotfmt
+
+        try:
+            shotfmt.parse_range(args.frame_range)
+        except shotfmt.ShotError as exc:
+            raise ReenactError(str(exc)) from None
+    ensure_built(quiet=True)
+    import subprocess
+
+    script = os.path.join(ROOT, "jobs", "blender_track.py")
+    script_args = [path, "--range", args.frame_range or "", "--armature", args.armature or "",
+                   "--library", os.path.abspath(args.library) if args.library else "",
+                   "--save", "0" if args.no_save else "1"]
+    cmd = blender_command(script, script_args)
+    cmd.insert(cmd.index("-b") + 1, path)  # open the shot itself
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=blender_env(), bufsize=1)
+    error, tail = None, []
+    for line in proc.stdout:
+        tail = (tail + [line])[-60:]
+        if line.startswith("reenact: error: "):
+            error = line[len("reenact: error: "):].strip()
+        elif line.startswith("reenact:") or os.environ.get("REENACT_VERBOSE"):
+            sys.stderr.write(line)
+    rc = proc.wait()
+    if error:
+        raise ReenactError(error)
+    if rc != 0:
+        if os.environ.get("REENACT_DEBUG"):
+            sys.stderr.write("".join(tail))
+        raise ReenactError(f"{args.shot}: Blender failed (exit {rc}); rerun with --debug for its output")
+    return 0

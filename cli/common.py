@@ -1,0 +1,122 @@
+"""Paths, the build step and Blender invocation shared by the subcommands."""
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
+ADDON_DIR = os.path.join(ROOT, "addon", "reenact")
+BUILD_DIR = os.path.join(ROOT, "build")
+OUT_DIR = os.path.join(ROOT, "out")
+SHARED_DIR = os.path.normpath(os.path.join(ROOT, "..", "shared"))
+BLENDER = os.environ.get("REENACT_BLENDER", "blender")
+SYSTEM_PYTHON = "/usr/bin/python3"
+
+
+class ReenactError(Exception):
+    """A user-facing failure: printed as one line, exit code 1, no traceback."""
+
+
+def log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+def ensure_built(quiet=False):
+    """Configure once, then let CMake rebuild whatever is stale (a no-op when nothing is).
+    Serialised by a lock file so two commands never build into the same tree at once."""
+    import fcntl
+
+    os.makedirs(BUILD_DIR, exist_ok=True)
+    with open(os.path.join(BUILD_DIR, ".build.lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        _ensure_built_locked(quiet)
+
+
+def _ensure_built_locked(quiet):
+    if not os.path.exists(os.path.join(BUILD_DIR, "CMakeCache.txt")):
+        log("reenact: configuring the native build in build/ ...")
+        cmd = ["cmake", "-S", ROOT, "-B", BUILD_DIR, "-DCMAKE_BUILD_TYPE=Release",
+               f"-DREENACT_BLENDER={BLENDER}"]
+        _run_quiet(cmd, "cmake configure")
+    if not quiet:
+        log("reenact: building native core (incremental) ...")
+    _run_quiet(["cmake", "--build", BUILD_DIR, "-j", str(min(2, os.cpu_count() or 1))],
+               "native build")
+
+
+def _run_quiet(cmd, what):
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if proc.returncode != 0:
+        sys.stderr.write(proc.stdout[-8000:])
+        raise ReenactError(f"{what} failed (exit {proc.returncode}); output above")
+
+
+def blender_user_scripts():
+    """A scripts folder holding only our add-on, so headless runs never touch the user's config."""
+    scripts = os.path.join(BUILD_DIR, "blender_scripts")
+    addons = os.path.join(scripts, "addons")
+    os.makedirs(addons, exist_ok=True)
+    link = os.path.join(addons, "reenact")
+    if not os.path.islink(link) or os.readlink(link) != ADDON_DIR:
+        if os.path.lexists(link):
+            os.remove(link)
+        os.symlink(ADDON_DIR, link)
+    return scripts
+
+
+def blender_env(extra=None):
+    env = dict(os.environ)
+    env["BLENDER_USER_SCRIPTS"] = blender_user_scripts()
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    env.setdefault("REENACT_ROOT", ROOT)
+    # the job scripts and tests Blender runs import jobs/, demo/, bench/ from the repository;
+    # the add-on itself comes from the scripts folder above (Debian's Blender reads PYTHONPATH)
+    env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    if extra:
+        env.update(extra)
+    return env
+
+
+def blender_command(script, script_args=(), gui=False, factory=True):
+    if shutil.which(BLENDER) is None and not os.path.exists(BLENDER):
+        raise ReenactError(f"Blender not found ('{BLENDER}'); install Debian's 'blender' or set REENACT_BLENDER")
+    cmd = [BLENDER]
+    if not gui:
+        cmd.append("-b")
+    if factory:
+        cmd.append("--factory-startup")
+    cmd += ["--addons", "reenact", "--python-exit-code", "1", "--python", script]
+    if script_args:
+        cmd += ["--", *script_args]
+    if gui:
+        cmd = ["xvfb-run", "-a", "-s", "-screen 0 1280x800x24"] + cmd
+    return cmd
+
+
+def run_blender(script, script_args=(), gui=False, env=None, echo_prefix="reenact:"):
+    """Run a Blender script headless, passing through lines our scripts print (progress, errors)
+    and hiding Blender's own chatter. Returns the exit code."""
+    cmd = blender_command(script, script_args, gui=gui)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=blender_env(env), bufsize=1)
+    tail = []
+    for line in proc.stdout:
+        tail = (tail + [line])[-60:]
+        if line.startswith(echo_prefix) or os.environ.get("REENACT_VERBOSE"):
+            sys.stderr.write(line)
+    rc = proc.wait()
+    if rc != 0 and os.environ.get("REENACT_DEBUG"):
+        sys.stderr.write("".join(tail))
+    return rc, "".join(tail)
+
+
+class Stopwatch:
+    def __init__(self):
+        self.stages = []
+        self._t = time.monotonic()
+
+    def lap(self, name):
+        now = time.monotonic()
+        self.stages.append((name, now - self._t))
+        self._t = now
