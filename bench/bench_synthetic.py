@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from cli.common import BLENDER, ROOT, ReenactError, blender_env, log
+from reenact.core import shot as shotfmt, trackjob as TJ
 
 CACHE = os.path.join(ROOT, "bench", "cache", "synthetic")
 FILM_SCRIPT = os.path.join(ROOT, "bench", "synthetic", "film.py")
@@ -428,8 +429,8 @@ def native_model(N, rest):
 
 
 def native_camera(N, cam, cam_from_world):
-    return N.Camera(cam["f"], cam["cx"], cam["cy"], cam["width"], cam["height"],
-                    np.asarray(cam_from_world, float))
+    """The film's camera in the shot's dialect, made native where every camera is (trackjob)."""
+    return TJ.native_camera(shotfmt.camera_from_film(cam, np.asarray(cam_from_world, float)), cam_from_world)
 
 
 def tracker_settings(args):
@@ -460,7 +461,7 @@ def run_tracker(N, mode, clip, motion, cam, keyframes, settings=None):
         cameras = [native_camera(N, cam, Ts[i]) for i in range(n)]
     else:
         cameras = native_camera(N, cam, Ts[0])
-    res = N.track(model, c, cameras, keys, settings=s, first_frame=0, last_frame=n - 1)
+    res = TJ.run_tracker(model, c, cameras, keys, s, 0, n - 1)  # the one tracker path
     secs = time.perf_counter() - t0
     poses = np.asarray(res["poses"], float)
     solved = np.asarray(res["solved"], bool)

@@ -40,7 +40,7 @@ def make_character(name, location=(0, 0, 0), heading_deg=0.0):
     bpy.ops.object.mode_set(mode='OBJECT')
     for pb in obj.pose.bones:
         pb.rotation_mode = 'QUATERNION'
-        # Solids as the robot model stores them (ops_model._set_solid_props).
+        # Solids as the robot model stores them (armature._set_solid_props).
         pb["solid_type"] = "capsule"
         pb["solid_length"] = pb.bone.length
         pb["solid_radii_base"] = [RADIUS, RADIUS]

@@ -87,12 +87,12 @@ def place_camera(scene):
 def make_clip(robot):
     """Render (or reuse) the clip of `robot` doing the known motion. Returns (path, truth poses
     {frame: pose})."""
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
 
     os.makedirs(OUT, exist_ok=True)
     path = os.path.join(OUT, "walk.mp4")
     meta_path = os.path.join(OUT, "walk.json")
-    root_height = ops_model.read_pose(robot)["root_translation"][2]
+    root_height = armature.read_pose(robot)["root_translation"][2]
     truth = {f: truth_pose(f, root_height) for f in range(1, FRAMES + 1)}
     if os.path.exists(path) and os.path.exists(meta_path):
         with open(meta_path) as f:
@@ -101,7 +101,7 @@ def make_clip(robot):
             return path, truth
     scene = bpy.context.scene
     place_camera(scene)
-    solids = bpy.data.objects[robot.name + ops_model.SOLIDS_SUFFIX]
+    solids = bpy.data.objects[robot.name + armature.SOLIDS_SUFFIX]
     saved_materials = list(solids.data.materials)
     solids.data.materials.clear()
     solids.data.materials.append(_emission_noise_material())
@@ -116,8 +116,8 @@ def make_clip(robot):
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.18, 0.18, 0.18, 1)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
     for f, pose in truth.items():
-        ops_model.apply_pose(robot, pose)
-        ops_model.key_pose(robot, f)
+        armature.apply_pose(robot, pose)
+        armature.key_pose(robot, f)
     r = scene.render
     scene.view_settings.view_transform = 'Standard'
     scene.render.engine = 'CYCLES'

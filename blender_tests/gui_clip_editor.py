@@ -27,7 +27,7 @@ CLIP_PANELS = ("REENACT_PT_clip_status", "REENACT_PT_clip_model", "REENACT_PT_cl
 def _setup():
     """The artist's session: clip loaded, scene from the clip, robot model aligned at frame 1."""
     import test_workflow as tw
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
 
     bpy.context.preferences.view.show_splash = False  # runs before Blender opens the splash
     STATE["drawn"] = _gui.record_draws(*(getattr(bpy.types, name) for name in CLIP_PANELS))
@@ -35,7 +35,7 @@ def _setup():
     scene = bpy.context.scene
     scene.frame_set(1)
     tw.place_joint_markers(robot, clip, 1)
-    ops_model.apply_pose(robot, tw.rough_pose(tw.Shot.truth[1], seed=3))
+    armature.apply_pose(robot, tw.rough_pose(tw.Shot.truth[1], seed=3))
     STATE["align"] = bpy.ops.reenact.align_from_markers()
     STATE["constraint"] = bpy.ops.reenact.add_scene_constraint(kind='FLOOR_CONTACT', segment="foot.L",
                                                                frame_start=1, frame_end=6)

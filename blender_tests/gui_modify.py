@@ -52,8 +52,8 @@ def _setup():
         bpy.ops.view3d.view_all()
     # Reenact must be the sidebar's active tab for the first redraw (as gui_clip_editor does)
     STATE["restore_sidebar"] = _gui.hide_builtin_sidebar('VIEW_3D', "REENACT_PT_gui_modify_placeholder")
-    from reenact.ops import modify as ops_modify
-    STATE["drawn"] = _gui.record_draws(ops_modify.REENACT_PT_modify)
+    from reenact.ui import panels
+    STATE["drawn"] = _gui.record_draws(panels.REENACT_PT_modify)
     # the C-defined Item tab (Transform) shows only with an active object: none for the first
     # redraw, so Reenact becomes the sidebar's active tab
     bpy.context.view_layer.objects.active = None

@@ -44,8 +44,8 @@ def _setup():
     STATE["area"] = area
     # Reenact must be the sidebar's active tab for the first redraw (as gui_clip_editor does)
     STATE["restore_sidebar"] = _gui.hide_builtin_sidebar('VIEW_3D', "REENACT_PT_gui_scene_placeholder")
-    from reenact.ops import library as ops_library, schedule as ops_schedule
-    STATE["drawn"] = _gui.record_draws(ops_library.REENACT_PT_library, ops_schedule.REENACT_PT_schedule)
+    from reenact.ui import panels
+    STATE["drawn"] = _gui.record_draws(panels.REENACT_PT_library, panels.REENACT_PT_schedule)
 
 
 def _restore():

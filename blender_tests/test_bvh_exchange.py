@@ -12,7 +12,7 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 from reenact.blender import action_bvh, library
-from reenact.ops import model as ops_model  # noqa: E402
+from reenact.blender import armature  # noqa: E402
 from reenact.core import bvh as B  # noqa: E402
 from reenact.core import trackjob  # noqa: E402
 
@@ -35,7 +35,7 @@ class BvhExchange(unittest.TestCase):
     def setUp(self):
         os.makedirs(OUT, exist_ok=True)
         bpy.ops.wm.read_homefile(use_empty=True)
-        self.robot = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "Robot")
+        self.robot = armature.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "Robot")
 
     def test_round_trip(self):
         acts = library.load_actions(SAMPLE_LIB, ["walk", "hit"])

@@ -33,13 +33,13 @@ class DemoHumanBody(unittest.TestCase):
         from demo import body as demo_body
         if not demo_body.available():
             raise unittest.SkipTest(f"{demo_body.ZAE} absent (Debian package assimp-testmodels)")
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
         from jobs import demo_blender
         from reenact.core import trackjob
 
         bpy.ops.wm.read_factory_settings(use_empty=True)
         ctx = bpy.context
-        cls.rig = ops_model.create_robot_armature(ctx, trackjob.standard_model(1.65), "heroine",
+        cls.rig = armature.create_robot_armature(ctx, trackjob.standard_model(1.65), "heroine",
                                                   location=(1.0, 2.0, 0.0))
         cls.rig.rotation_euler = (0.0, 0.0, 0.7)  # placed and turned: the body must follow
         cls.solids = demo_blender.apply_look(cls.rig, LOOK)
@@ -123,11 +123,11 @@ class GroundToFloor(unittest.TestCase):
     def test_soles_touch_the_floor_in_every_frame(self):
         from demo import body as demo_body
         from jobs import demo_blender
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
         from reenact.core import trackjob
 
         ctx = bpy.context  # (the scene of the class above: another rig stands elsewhere)
-        rig = ops_model.create_robot_armature(ctx, trackjob.standard_model(1.75), "walker", location=(5.0, 0.0, 0.0))
+        rig = armature.create_robot_armature(ctx, trackjob.standard_model(1.75), "walker", location=(5.0, 0.0, 0.0))
         frames = list(range(1, 13))
         for f in frames:
             bend = 0.6 * (f - 1) / (len(frames) - 1)  # knees bend more and more, the pelvis stays up

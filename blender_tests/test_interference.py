@@ -135,10 +135,10 @@ class Interference(unittest.TestCase):
         # to frame 10): its own thighs interpenetrate on the way; at rest they are apart, and
         # the solids that touch at rest (pelvis and thighs, the neck in the chest) never count.
         from mathutils import Quaternion, Vector
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
         from reenact.core import trackjob
 
-        rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "crosser")
+        rig = armature.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "crosser")
         for f, a in ((1, 0.0), (10, 0.4)):
             rig.pose.bones["thigh.L"].rotation_quaternion = Quaternion(Vector((0, 0, 1)), a)
             rig.pose.bones["thigh.R"].rotation_quaternion = Quaternion(Vector((0, 0, 1)), -a)

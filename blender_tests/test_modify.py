@@ -302,10 +302,11 @@ class MoveToFloorRobot(unittest.TestCase):
     joint, and its ankles stand a foot's height over the sole."""
 
     def test_soles_not_ankles_on_the_floor(self):
-        from reenact.ops import model as ops_model, modify as ops_modify
+        from reenact.blender import armature
+        from reenact.ops import modify as ops_modify
         from reenact.core import trackjob
 
-        rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "robot_walker")
+        rig = armature.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "robot_walker")
         for o in bpy.context.scene.objects:
             o.select_set(False)
         rig.select_set(True)

@@ -16,10 +16,10 @@ import _harness  # noqa: E402
 class ConstraintOverlay(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
         from reenact.core import trackjob
 
-        cls.rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "overlay_actor",
+        cls.rig = armature.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "overlay_actor",
                                                   location=(1.0, 2.0, 0.0))
         for o in bpy.context.scene.objects:
             o.select_set(False)

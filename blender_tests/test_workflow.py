@@ -52,7 +52,7 @@ class Shot:
 def build_shot():
     """Model + rendered clip, then the artist's setup: clip loaded, scene from the clip, the
     armature back at a wrong pose."""
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
 
     fresh_scene()
     assert bpy.ops.reenact.add_robot_model(height=1.75) == {'FINISHED'}
@@ -62,7 +62,7 @@ def build_shot():
     scene = bpy.context.scene
     _shotclip.place_camera(scene)
     robot.animation_data_clear()
-    ops_model.apply_pose(robot, {"root_translation": [0, 0, ops_model.read_pose(robot)["root_translation"][2]],
+    armature.apply_pose(robot, {"root_translation": [0, 0, armature.read_pose(robot)["root_translation"][2]],
                                  "rotations": {}})
     clip = bpy.data.movieclips.load(Shot.path)
     # the artist types the known lens into the Clip Editor's camera data
@@ -76,21 +76,21 @@ def build_shot():
 def place_joint_markers(robot, clip, frame, noise_px=0.0, seed=0):
     """Clip Editor tracks named after joints at the truth's projections (as an artist clicks
     them), projected by Blender's own camera code (an independent check of our conversion)."""
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
 
     scene = bpy.context.scene
-    keep = ops_model.read_pose(robot)
-    ops_model.apply_pose(robot, Shot.truth[frame])
+    keep = armature.read_pose(robot)
+    armature.apply_pose(robot, Shot.truth[frame])
     rng = np.random.default_rng(seed + frame)
     w, h = clip.size
     world = {k: robot.matrix_world @ __import__("mathutils").Vector(v)
-             for k, v in ops_model.landmarks_armature(robot).items()}
+             for k, v in armature.landmarks_armature(robot).items()}
     for name in ALIGN_JOINTS:
         co = world_to_camera_view(scene, scene.camera, world[name])
         track = clip.tracking.tracks.get(name) or clip.tracking.tracks.new(name=name, frame=frame)
         dx, dy = rng.normal(0, noise_px, 2)
         track.markers.insert_frame(frame, co=(co.x + dx / w, co.y + dy / h))
-    ops_model.apply_pose(robot, keep)
+    armature.apply_pose(robot, keep)
 
 
 def rough_pose(pose, seed=0, angle=0.15, offset=0.05):
@@ -99,7 +99,7 @@ def rough_pose(pose, seed=0, angle=0.15, offset=0.05):
     from reenact.core import quat
 
     rng = np.random.default_rng(seed)
-    from reenact.ops import model as ops_model  # noqa: F401
+    from reenact.blender import armature  # noqa: F401
 
     names = [s for s in ("pelvis", "abdomen", "chest", "neck", "head", "upper_arm.L", "forearm.L", "hand.L",
                          "upper_arm.R", "forearm.R", "hand.R", "thigh.L", "shin.L", "foot.L", "thigh.R",
@@ -111,10 +111,10 @@ def rough_pose(pose, seed=0, angle=0.15, offset=0.05):
 
 
 def joint_error_mm(robot, pose, truth_pose):
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
 
-    a = ops_model.landmarks_armature(robot, pose)
-    b = ops_model.landmarks_armature(robot, truth_pose)
+    a = armature.landmarks_armature(robot, pose)
+    b = armature.landmarks_armature(robot, truth_pose)
     return 1000 * float(np.mean([np.linalg.norm(a[k] - b[k]) for k in a]))
 
 
@@ -156,10 +156,10 @@ class WorkflowBasics(unittest.TestCase):
         self.assertAlmostEqual(zmax, 1.6, delta=0.08)
         # the artist thickens a thigh: the tracker's model uses it
         pb["solid_radii_base"] = [0.2, 0.2]
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
         from reenact.core import trackjob
 
-        model = trackjob.native_model(trackjob.model_spec(ops_model.model_description(robot)))
+        model = trackjob.native_model(trackjob.model_spec(armature.model_description(robot)))
         self.assertAlmostEqual(float(model.solid("thigh.L")["radii_base"][0]), 0.2)
         self.assertEqual(bpy.ops.reenact.update_solids(), {'FINISHED'})
 
@@ -167,39 +167,39 @@ class WorkflowBasics(unittest.TestCase):
         fresh_scene()
         bpy.ops.reenact.add_robot_model(height=1.75, shoulder_width=0.5, leg_length=0.9)
         robot = bpy.context.active_object
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
 
-        lm = ops_model.landmarks_armature(robot)
+        lm = armature.landmarks_armature(robot)
         self.assertAlmostEqual(np.linalg.norm(lm["left_shoulder"] - lm["right_shoulder"]), 0.5, delta=1e-3)
         leg = np.linalg.norm(lm["left_knee"] - lm["left_hip"]) + np.linalg.norm(lm["left_ankle"] - lm["left_knee"])
         self.assertAlmostEqual(leg, 0.9, delta=1e-3)
 
     def test_keyframe_mark_jump_remove(self):
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
 
         robot, clip = build_shot()
         scene = bpy.context.scene
         for f in (1, 12):
             scene.frame_set(f)
-            ops_model.apply_pose(robot, Shot.truth[f])
+            armature.apply_pose(robot, Shot.truth[f])
             self.assertEqual(bpy.ops.reenact.mark_keyframe(), {'FINISHED'})
         self.assertEqual([k.frame for k in robot.reenact.keyframes], [1, 12])
-        ops_model.apply_pose(robot, Shot.truth[5])
+        armature.apply_pose(robot, Shot.truth[5])
         bpy.ops.reenact.jump_to_keyframe(index=0)
         self.assertEqual(scene.frame_current, 1)
-        self.assertLess(joint_error_mm(robot, ops_model.read_pose(robot), Shot.truth[1]), 0.5)
+        self.assertLess(joint_error_mm(robot, armature.read_pose(robot), Shot.truth[1]), 0.5)
         bpy.ops.reenact.remove_keyframe(index=1)
         self.assertEqual([k.frame for k in robot.reenact.keyframes], [1])
         bpy.ops.ed.undo_push(message="test")
 
     def test_align_from_markers(self):
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
 
         robot, clip = build_shot()
         for frame in (1, _shotclip.FRAMES):
             bpy.context.scene.frame_set(frame)
             place_joint_markers(robot, clip, frame, noise_px=0.3)
-            ops_model.apply_pose(robot, rough_pose(Shot.truth[frame], seed=frame))
+            armature.apply_pose(robot, rough_pose(Shot.truth[frame], seed=frame))
             self.assertEqual(bpy.ops.reenact.align_from_markers(), {'FINISHED'})
             kf = next(k for k in robot.reenact.keyframes if k.frame == frame)
             err = joint_error_mm(robot, json.loads(kf.pose_json), Shot.truth[frame])
@@ -216,7 +216,7 @@ class WorkflowBasics(unittest.TestCase):
         self.assertEqual(len(robot.reenact.keyframes), 0)
 
     def test_joint_marker_picker_places_projection(self):
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
 
         robot, clip = build_shot()
         self.assertEqual(bpy.ops.reenact.add_joint_marker(joint="left_knee"), {'FINISHED'})
@@ -225,7 +225,7 @@ class WorkflowBasics(unittest.TestCase):
         scene = bpy.context.scene
         import mathutils
 
-        p = robot.matrix_world @ mathutils.Vector(ops_model.landmarks_armature(robot)["left_knee"])
+        p = robot.matrix_world @ mathutils.Vector(armature.landmarks_armature(robot)["left_knee"])
         ref = world_to_camera_view(scene, scene.camera, p)
         self.assertAlmostEqual(co[0], ref.x, delta=1e-3)
         self.assertAlmostEqual(co[1], ref.y, delta=1e-3)
@@ -284,20 +284,20 @@ class MapRig(unittest.TestCase):
         return obj
 
     def test_map_and_pose(self):
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
 
         rig = self._mixamo()
         self.assertEqual(bpy.ops.reenact.map_rig(), {'FINISHED'})
-        mapping = ops_model.bone_of(rig)
+        mapping = armature.bone_of(rig)
         self.assertEqual(mapping["thigh.L"], "mixamorig:LeftUpLeg")
         self.assertEqual(mapping["forearm.R"], "mixamorig:RightForeArm")
         self.assertEqual(mapping["pelvis"], "mixamorig:Hips")
-        pose = _shotclip.truth_pose(7, ops_model.read_pose(rig)["root_translation"][2])
-        ops_model.apply_pose(rig, pose)
-        back = ops_model.read_pose(rig)
+        pose = _shotclip.truth_pose(7, armature.read_pose(rig)["root_translation"][2])
+        armature.apply_pose(rig, pose)
+        back = armature.read_pose(rig)
         self.assertLess(joint_error_mm(rig, back, pose), 0.5)
         # the rig's own bones follow: the left knee bone's head is where the model's knee is
-        knee = ops_model.landmarks_armature(rig, pose)["left_knee"]
+        knee = armature.landmarks_armature(rig, pose)["left_knee"]
         head = np.array(rig.pose.bones["mixamorig:LeftLeg"].head)
         self.assertLess(np.linalg.norm(knee - head) * 1000, 1.0)
 
@@ -318,14 +318,14 @@ class MapRig(unittest.TestCase):
 @unittest.skipUnless(native_tracker(), "native tracker (reenact._native.track) not built yet")
 class TrackActor(unittest.TestCase):
     def _aligned_shot(self):
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
 
         robot, clip = build_shot()
         scene = bpy.context.scene
         for frame in (1, _shotclip.FRAMES):
             scene.frame_set(frame)
             place_joint_markers(robot, clip, frame, noise_px=0.0)
-            ops_model.apply_pose(robot, rough_pose(Shot.truth[frame], seed=frame))
+            armature.apply_pose(robot, rough_pose(Shot.truth[frame], seed=frame))
             self.assertEqual(bpy.ops.reenact.align_from_markers(), {'FINISHED'})
         bpy.ops.reenact.add_scene_constraint(kind='FLOOR_CONTACT', segment="foot.L", frame_start=1,
                                              frame_end=4)
@@ -333,9 +333,9 @@ class TrackActor(unittest.TestCase):
 
     def _curve_errors(self, robot, action):
         """Mean 3D joint error (mm) and root error (mm) of the Action against the known motion."""
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
 
-        samples = ops_model.action_samples(robot, action)
+        samples = armature.action_samples(robot, action)
         joints = [joint_error_mm(robot, samples[f]["pose"], Shot.truth[f]) for f in sorted(samples)]
         root = [1000 * np.linalg.norm(np.subtract(samples[f]["pose"]["root_translation"],
                                                   Shot.truth[f]["root_translation"])) for f in sorted(samples)]
@@ -380,13 +380,13 @@ class TrackActor(unittest.TestCase):
         self.assertLess(len(keyed), _shotclip.FRAMES)
 
     def test_retrack_subrange_replaces_only_it(self):
-        from reenact.ops import model as ops_model
+        from reenact.blender import armature
 
         robot, clip = self._aligned_shot()
         bpy.ops.reenact.track_actor(save_library=False)
-        first = ops_model.action_samples(robot, robot.animation_data.action)
+        first = armature.action_samples(robot, robot.animation_data.action)
         bpy.ops.reenact.track_actor(save_library=False, frame_start=8, frame_end=16)
-        second = ops_model.action_samples(robot, robot.animation_data.action)
+        second = armature.action_samples(robot, robot.animation_data.action)
         self.assertEqual(sorted(first), sorted(second))
         for f in (1, 5, 7, 17, 24):
             self.assertLess(joint_error_mm(robot, first[f]["pose"], second[f]["pose"]), 1e-3, f)

@@ -6,6 +6,8 @@ import re
 import shutil
 import subprocess
 
+from reenact.core import fileio
+
 from cli.cmd_compose import check_inputs, run_scene_job
 from cli.common import ReenactError, log
 
@@ -42,17 +44,14 @@ def encode_mp4(out_dir, first, last, fps, path):
     """PNG frames first..last -> H.264 MP4 (even size, yuv420p: plays everywhere), atomically."""
     if shutil.which("ffmpeg") is None:
         raise ReenactError("ffmpeg not found (apt-get install ffmpeg); the PNG frames are in " + out_dir)
-    tmp = os.path.join(out_dir, f".{os.path.basename(path)}.{os.getpid()}.tmp.mp4")
-    cmd = ["ffmpeg", "-y", "-loglevel", "error", "-framerate", f"{fps:g}", "-start_number", str(first),
-           "-i", os.path.join(out_dir, "frame_%04d.png"), "-frames:v", str(last - first + 1),
-           "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p",
-           "-preset", "veryfast", "-crf", "20", tmp]
-    proc = subprocess.run(["nice", "-n", "10", *cmd], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    if proc.returncode != 0:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise ReenactError(f"ffmpeg failed: {proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else proc.returncode}")
-    os.replace(tmp, path)
+    with fileio.atomic_path(path, ".mp4") as tmp:
+        cmd = ["ffmpeg", "-y", "-loglevel", "error", "-framerate", f"{fps:g}", "-start_number", str(first),
+               "-i", os.path.join(out_dir, "frame_%04d.png"), "-frames:v", str(last - first + 1),
+               "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p",
+               "-preset", "veryfast", "-crf", "20", tmp]
+        proc = subprocess.run(["nice", "-n", "10", *cmd], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        if proc.returncode != 0:
+            raise ReenactError(f"ffmpeg failed: {proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else proc.returncode}")
 
 
 def run(args):

@@ -12,6 +12,8 @@ import os
 import sys
 import time
 
+from reenact.core import fileio
+
 from cli.common import ROOT, ReenactError, blender_command, blender_env, ensure_built, log
 
 
@@ -104,16 +106,8 @@ def _run_files(args):
                "status": result["status"], "error": result["error"], "warnings": result.get("warnings", []),
                "keyframes": result["keyframes"],
                "settings": shot["settings"], "seconds": seconds, "frames": frames}
-        tmp = f"{args.json_out}.tmp{os.getpid()}"
-        try:
-            with open(tmp, "w", encoding="utf-8") as f:
-                json.dump(_finite(out), f, indent=1, allow_nan=False)
-            os.replace(tmp, args.json_out)
-        except OSError as exc:  # a full disk, a folder removed meanwhile
-            if os.path.exists(tmp):
-                os.remove(tmp)
-            raise ReenactError(f"{args.json_out}: writing failed ({exc.strerror}); "
-                               f"the previous file is unchanged") from None
+        with fileio.atomic_write(args.json_out) as f:  # a full disk: one line, old file kept
+            json.dump(_finite(out), f, indent=1, allow_nan=False)
         summary += f"; wrote {args.json_out}"
     print(f"reenact: {summary}")
     if result["error"]:

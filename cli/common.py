@@ -14,8 +14,8 @@ BLENDER = os.environ.get("REENACT_BLENDER", "blender")
 SYSTEM_PYTHON = "/usr/bin/python3"
 
 
-class ReenactError(Exception):
-    """A user-facing failure: printed as one line, exit code 1, no traceback."""
+# A user-facing failure: printed as one line, exit code 1, no traceback (the add-on's one type).
+from reenact.core.errors import ReenactError  # noqa: E402,F401
 
 
 def log(msg):

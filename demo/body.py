@@ -124,12 +124,12 @@ def build(arm, look):
     """The human body for the robot armature `arm`: fitted to its rest joints, skinned to its
     bones, dressed from `look` (top / trousers / skin / shoes / hair colours, `body_bulk` thickness
     across the bones). Returns the body object (parented to `arm`, Armature modifier)."""
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
     from reenact.core import skeleton_map as SM
 
     film = _film()
     src_body, src_eyes = _source_meshes()
-    desc = ops_model.model_description(arm)
+    desc = armature.model_description(arm)
     joints = {k: np.asarray(v, float) for k, v in desc["joints"].items()}
     ends = {s[0]: (s[2], s[3]) for s in SM.SEGMENTS}
     names = [s["name"] for s in desc["segments"]]

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from cli.common import ReenactError, log
+from reenact.core import fileio
 
 # the repository, also when the add-on is imported through Blender's scripts-folder symlink
 ROOT = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
@@ -52,10 +53,8 @@ def _file_key(path):
 
 def write_json(path, data):
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
+    with fileio.atomic_write(path) as f:
         json.dump(data, f)
-    os.replace(tmp, path)
 
 
 def read_json(path, what):
@@ -117,9 +116,8 @@ def hit_shot(info):
     per_frame = [fr.get("cam_from_world", cam.get("cam_from_world")) for fr in truth["frames"]]
     moving = any(np.abs(np.asarray(m) - np.asarray(per_frame[0])).max() > 1e-9 for m in per_frame)
     shot = {"reenact_shot": 1, "clip": info["clip"], "frame_range": [1, n], "fps": info["fps"],
-            "camera": {"focal_px": cam["f"], "principal": [cam["cx"], cam["cy"]],
-                       "size": [cam["width"], cam["height"]], "cam_from_world": per_frame[0],
-                       "cam_from_world_per_frame": {str(i + 1): m for i, m in enumerate(per_frame)} if moving else {}},
+            "camera": dict(shotfmt.camera_from_film(cam, per_frame[0]),
+                           cam_from_world_per_frame={str(i + 1): m for i, m in enumerate(per_frame)} if moving else {}),
             "model": {"joints": truth["rest_joints"]}, "keyframes": keyframes,
             "settings": {"mode": "FULL", "pyramid_levels": 4}}
     return shotfmt.validate(shot, info["truth"])
@@ -163,9 +161,6 @@ def walk_shot(align_path, constraints_path):
         _say(f"vtest frame {m['frame']}: aligned from {len(m['joints'])} markers ({err:.2f} px)")
     shot["keyframes"] = keyframes
     shot["markers"] = []
-    crop = read_json(align_path, "alignment file").get("tracking_crop")
-    if crop:  # the actor is small in the frame: track on an enlarged crop around his path
-        shot["tracking_crop"] = {"rect": [int(v) for v in crop["rect"]], "scale": float(crop.get("scale", 1.0))}
     # straight walk along the keyframes' pelvis line
     a = np.asarray(keyframes[0]["root_translation"]); b = np.asarray(keyframes[-1]["root_translation"])
     d = (b - a)[:2] / max(1e-9, np.linalg.norm((b - a)[:2]))
@@ -208,59 +203,26 @@ def tracker_ready():
 
 
 def native_track(shot, a, b, progress=None):
-    """The shot through the native tracker (`_native.track`, issue 4) between its keyframes with
-    its scene constraints; per-frame poses in the shot's 1-based frames."""
+    """The shot through the one tracker path (core.trackjob.track: its crop, scene constraints
+    and keyframes) over frames a..b; per-frame poses in the shot's 1-based frames.
+    `progress(fraction, message)` as trackjob's."""
     from reenact.core import trackjob as TJ
 
-    N = TJ._n()
     model = TJ.native_model(shot["model"])
-    camera = dict(shot["camera"])
-    crop = shot.get("tracking_crop")
-    if crop:
-        (x0, y0, w, h), s = crop["rect"], crop["scale"]
-        clip = N.Clip(shot["clip"], crop=(x0, y0, w, h), scale=s)
-        size = camera.get("size") or [clip.width / s, clip.height / s]
-        cx, cy = camera.get("principal") or [size[0] / 2.0, size[1] / 2.0]
-        # the same camera in the crop's output pixels (pixel centres at integers)
-        camera.update(focal_px=camera["focal_px"] * s, size=[clip.width, clip.height],
-                      principal=[(cx - x0 + 0.5) * s - 0.5, (cy - y0 + 0.5) * s - 0.5])
-    else:
-        clip = N.Clip(shot["clip"])
-    if camera["cam_from_world_per_frame"]:
-        cams = [TJ.native_camera(camera, TJ.shot_cam(shot, f + 1)) for f in range(clip.frame_count)]
-    else:
-        cams = TJ.native_camera(camera, camera["cam_from_world"])
-    keys = {k["frame"] - 1: TJ.to_native_pose(model, k) for k in shot["keyframes"]}
-    settings = TJ.native_settings(shot["settings"])
-    silhouette = None
-    if shot["settings"].get("silhouette"):  # the same crop and scale, in foreground mode
-        silhouette = (N.Clip(shot["clip"], crop=(x0, y0, w, h), scale=s, foreground=True) if crop
-                      else N.Clip(shot["clip"], foreground=True))
-    res = N.track(model, clip, cams, keys, scene_constraints=TJ.native_constraints(shot, shot["keyframes"]),
-                  settings=settings, silhouette=silhouette,
-                  first_frame=a - 1, last_frame=b - 1,
-                  progress=(lambda f, r: progress(f + 1, r)) if progress else None)
+    res = TJ.track(shot, (a, b), progress=progress)
     if res["status"] not in ("ok",):
-        _say(f"tracker status {res['status']}: {TJ.video_frames_in(res.get('error', ''))}")
-    for w in res.get("warnings", []):
-        _say(f"tracker: {TJ.video_frames_in(w)}")
-    segs = list(model.segment_names)
-    frames = []
-    for i, row in enumerate(np.asarray(res["poses"], float)):
-        if not res["solved"][i]:
-            continue
-        q = row[3:].reshape(-1, 4)
-        frames.append({"frame": int(res["first_frame"]) + i + 1, "root_translation": [float(x) for x in row[:3]],
-                       "rotations": {s: [float(x) for x in q[k]] for k, s in enumerate(segs)},
-                       "residual": float(res["residual"][i]), "points": int(res["points"][i]),
-                       "confidence": float(res["confidence"][i])})
+        _say(f"tracker status {res['status']}: {res['error'] or ''}")
+    for w in res["warnings"]:
+        _say(f"tracker: {w}")
+    frames = [{k: fr[k] for k in ("frame", "root_translation", "rotations", "residual", "points", "confidence")}
+              for fr in res["frames"]]
     if not frames:
-        raise ReenactError(f"tracking {shot['clip']}: no frame solved ({res['status']}: {TJ.video_frames_in(res.get('error', ''))})")
+        raise ReenactError(f"tracking {shot['clip']}: no frame solved ({res['status']}: {res['error'] or ''})")
     frames, rejected = plausible(shot, model, frames, a, b)
     if rejected:
         _say(f"tracked frames {rejected} rejected: their joints land more than 12 % of the body's "
              "height in pixels from the keyframes' interpolation (a lost track)")
-    return fill_unsolved(frames, a, b), res["status"], TJ.video_frames_in(res.get("error", ""))
+    return fill_unsolved(frames, a, b), res["status"], res["error"] or ""
 
 
 def plausible(shot, model, frames, a, b, fraction=0.12):
@@ -333,10 +295,10 @@ def track(name, shot, force_interpolate=False):
     if method == "tracker":
         last = [time.monotonic()]
 
-        def native_progress(frame, residual):
+        def native_progress(_fraction, message):
             if time.monotonic() - last[0] > 5:
                 last[0] = time.monotonic()
-                _say(f"track {name}: frame {frame}, residual {residual:.4f}")
+                _say(f"track {name}: {message}")
             return True
         try:
             frames, status, error = native_track(shot, a, b, native_progress)
@@ -636,9 +598,8 @@ def tracking_figure(shot, result, markers, out_png, picks=None, held_out=None, c
                 (x0, Hp - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)
     img = np.concatenate([strip, plot], axis=0)
     os.makedirs(os.path.dirname(out_png), exist_ok=True)
-    tmp = out_png + ".tmp.png"
-    cv2.imwrite(tmp, img)
-    os.replace(tmp, out_png)
+    with fileio.atomic_path(out_png, ".png") as tmp:
+        cv2.imwrite(tmp, img)
     return out_png
 
 
@@ -688,7 +649,6 @@ def contact_sheet(frames_dir, first, last, out_png, count=12, fps=SCENE_FPS):
         tiles.append(np.zeros_like(tiles[0]))
     rows = [np.concatenate(tiles[i:i + cols], axis=1) for i in range(0, len(tiles), cols)]
     sheet = np.concatenate(rows, axis=0)
-    tmp = out_png + ".tmp.png"
-    cv2.imwrite(tmp, sheet)
-    os.replace(tmp, out_png)
+    with fileio.atomic_path(out_png, ".png") as tmp:
+        cv2.imwrite(tmp, sheet)
     return out_png

@@ -10,23 +10,25 @@ import time
 
 import bpy
 
+from reenact.core import fileio
+from reenact.core.errors import ReenactError
+
 
 def _say(msg):
     print(f"reenact: {msg}", flush=True)
 
 
 def save_atomic(path):
-    tmp = os.path.join(os.path.dirname(os.path.abspath(path)), f".{os.path.basename(path)}.{os.getpid()}.tmp.blend")
+    """Save the open file as `path` through core.fileio (the previous file stays on failure)."""
     try:
-        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False, relative_remap=True)
-        os.replace(tmp, path)
-    except (RuntimeError, OSError) as exc:
+        with fileio.atomic_path(path, ".blend") as tmp:
+            bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False, relative_remap=True)
+    except (RuntimeError, ReenactError) as exc:
         # Blender's own message names neither file (e.g. a full disk says "No such file"):
         # name the target and say that the previous file is untouched.
-        for junk in (tmp, tmp + "@"):
-            if os.path.exists(junk):
-                os.remove(junk)
         why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        why = why.removeprefix(f"{path}: ").removeprefix("writing failed (").removesuffix(
+            "); the previous file is unchanged")
         raise RuntimeError(f"{path}: saving failed ({why.removeprefix('Error: ')}); "
                            f"the previous file is unchanged") from None
 
@@ -88,17 +90,13 @@ def render(source, out_dir, a, b, samples, width, height):
             continue
         t0 = time.monotonic()
         scene.frame_set(frame)
-        tmp = os.path.join(out_dir, f".frame_{frame:04d}.{os.getpid()}.png")
-        scene.render.filepath = tmp
-        scene.render.use_file_extension = False
-        try:
+        # a failed or interrupted frame leaves no hidden half-written file behind (core.fileio)
+        with fileio.atomic_path(final, ".png") as tmp:
+            scene.render.filepath = tmp
+            scene.render.use_file_extension = False
             bpy.ops.render.render(write_still=True)
             if not _png_complete(tmp):
                 raise RuntimeError(f"frame {frame}: Blender wrote no complete image to {out_dir} (disk full?)")
-            os.replace(tmp, final)
-        finally:  # a failed or interrupted frame leaves no hidden half-written file behind
-            if os.path.exists(tmp):
-                os.remove(tmp)
         done.append(frame)
         times.append(time.monotonic() - t0)
         left = sum(times) / len(times) * (total - i - 1)

@@ -16,7 +16,7 @@ def main(argv):
     opts = dict(zip(argv[1::2], argv[2::2]))
     path = argv[0]
     from reenact import native
-    from reenact.ui import props
+    from reenact.blender import props
     from reenact.core import shot as shotfmt
 
     if not native.available():
@@ -52,9 +52,12 @@ def main(argv):
     if result != {'FINISHED'}:
         fail(f"{path}: Track Actor did not finish")
     if opts.get("--save", "1") == "1":
-        tmp = path + f".tmp{os.getpid()}.blend"
-        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=False)
-        os.replace(tmp, path)
+        from jobs.blender_scene import save_atomic
+
+        try:
+            save_atomic(path)
+        except RuntimeError as exc:
+            fail(str(exc))
         print(f"reenact: saved the Action '{obj.animation_data.action.name}' into {path}", flush=True)
     props.actor  # noqa: B018 - the add-on is loaded
 

@@ -24,7 +24,7 @@ def build_libraries(context, job):
     """One action library per character: the tracked and keyframed actions retargeted to its
     body, saved through reenact.library (fresh file each run: the inputs decide its content)."""
     from reenact.blender import library
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
     from reenact.core import trackjob
 
     for name, ch in job["characters"].items():
@@ -33,11 +33,11 @@ def build_libraries(context, job):
         for p in (path, path + "1"):
             if os.path.exists(p):
                 os.remove(p)
-        rig = ops_model.create_robot_armature(context, trackjob.standard_model(ch["height"]), f"{name}_library_rig")
+        rig = armature.create_robot_armature(context, trackjob.standard_model(ch["height"]), f"{name}_library_rig")
         for act_name, a in ch["actions"].items():
             samples = {i + 1: {"pose": pose, "residual": r}
                        for i, (pose, r) in enumerate(zip(a["poses"], a["residuals"]))}
-            action = ops_model.action_from_samples(rig, samples, act_name)
+            action = armature.action_from_samples(rig, samples, act_name)
             if a.get("inplace"):
                 action["reenact_inplace"] = True
             stored = library.save_action(action, path, metadata=a["metadata"], tags=tuple(a["tags"]),
@@ -75,19 +75,19 @@ def apply_look(obj, look):
     """The character's solids made bulkier/slimmer (kept as the collision solids, so the
     interference check uses them) in its own material (the rendered body unless `dress` gives it
     a human one)."""
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
 
-    desc = ops_model.model_description(obj)
+    desc = armature.model_description(obj)
     bulk = float(look.get("bulk", 1.0))
     for s in desc["segments"]:
         so = s["solid"]
         k = bulk * float(look.get("segments", {}).get(s["name"], 1.0))
         so["radii_base"] = [r * k for r in so["radii_base"]]
         so["radii_tip"] = [r * k for r in so["radii_tip"]]
-    ops_model._store_desc(obj, desc)
-    ops_model._set_solid_props(obj, desc)
+    armature._store_desc(obj, desc)
+    armature._set_solid_props(obj, desc)
     bpy.context.view_layer.update()  # the armature's placement, before the mesh copies it
-    mesh = ops_model.build_solids_mesh(obj, desc)
+    mesh = armature.build_solids_mesh(obj, desc)
     mesh.matrix_world = obj.matrix_world.copy()  # deformed in the armature's space
     mat = _material(f"{obj.name} body", look["color"], look.get("roughness", 0.6),
                     look.get("metallic", 0.0), look.get("noise", 0.15))
@@ -105,11 +105,11 @@ def dress(obj, look):
     after the motion work: every frame change would deform the mesh too (80x slower)."""
     if look.get("body", "solids") != "human":
         return None
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
     from demo import body as demo_body
 
     body = demo_body.build(obj, look)
-    solids = bpy.data.objects.get(obj.name + ops_model.SOLIDS_SUFFIX)
+    solids = bpy.data.objects.get(obj.name + armature.SOLIDS_SUFFIX)
     if solids is not None:
         solids.hide_render = True
         solids.display_type = 'WIRE'
@@ -383,14 +383,14 @@ def run_job(job, job_path="<job>"):
         _say(f"interference: {line}")
     t["interference"] = time.monotonic() - t0
     t0 = time.monotonic()
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
 
     for name, obj in chars.items():
         body = dress(obj, looks[name])
         if body is not None:
             _say(f"{name}: human body (MakeHuman mesh fitted and skinned to the rig; solids hidden in render)")
         else:
-            body = bpy.data.objects.get(obj.name + ops_model.SOLIDS_SUFFIX)
+            body = bpy.data.objects.get(obj.name + armature.SOLIDS_SUFFIX)
         if body is not None:
             # the rendered surface itself on the floor: the rig's sole line misses the mesh's
             # toes and heels by a few cm (sampled every 2nd frame: ~20 ms a mesh evaluation)

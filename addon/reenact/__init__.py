@@ -18,8 +18,8 @@ except ImportError:  # plain Python: pytest, the CLI
 # Area modules, each ending with `classes = (...)` in Blender's style. Order matters: property
 # groups before the operators and panels that use them.
 _MODULE_NAMES = (
-    "ui.prefs",
-    "ui.props",
+    "blender.prefs",
+    "blender.props",
     "ops.model",
     "ops.track",
     "ops.library",

@@ -79,8 +79,8 @@ def test_euler_orders_round_trip():
 def test_real_files_units_and_frames(shared_data):
     walk = B.load(os.path.join(shared_data, "mocap", "bandai_dataset-1_walk_normal_001.bvh"))
     cmu = B.load(os.path.join(shared_data, "mocap", "cmu_131_01.bvh"))
-    assert walk.detect_unit()[0] == "cm" and abs(walk.fps - 30) < 1e-3
-    assert cmu.detect_unit()[0] == "cmu" and abs(cmu.fps - 120) < 1e-2
+    assert SM.detect_unit(walk)[0] == "cm" and abs(walk.fps - 30) < 1e-3
+    assert SM.detect_unit(cmu)[0] == "cmu" and abs(cmu.fps - 120) < 1e-2
     for b in (walk, cmu):
         P, _, _, _ = B.world_positions(b)
         sk = SM.MappedSkeleton(b)

@@ -209,7 +209,7 @@ def test_fuzz_bvh_reader():
             if b.n_frames and b.joints:
                 b.local_rotations()
                 b.forward_kinematics()
-                b.detect_unit()
+                sm.detect_unit(b)
         done += 1
     assert done >= min(iterations, 300) and parsed > 0
     print(f"bvh fuzz: {done} inputs, {parsed} parsed, no crash")

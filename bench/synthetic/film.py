@@ -2,7 +2,7 @@
 
     blender -b --factory-startup --python bench/synthetic/film.py -- SCENE.npz OUT_DIR
 
-SCENE.npz is written by `./reenact bench synthetic` (cli/cmd_bench.py, bench/bench_synthetic.py): the robot
+SCENE.npz is written by `./reenact bench synthetic` (addon/reenact/cli/cmd_bench.py): the robot
 model's rest joints and segment frames, the per-frame pose (rotations relative to rest, root
 translation), the camera and render settings. This script builds the filmed body (the MakeHuman
 base mesh fitted to the rest skeleton's lengths and skinned to one bone per segment), a textured

@@ -9,7 +9,7 @@ import os
 import bpy
 
 from reenact.blender import library
-from reenact.ops import model as ops_model
+from reenact.blender import armature
 from demo import steps as D
 from reenact.core import trackjob
 
@@ -22,8 +22,8 @@ out = os.path.join(D.ROOT, "out", "one_actor", "actions.blend")
 os.makedirs(os.path.dirname(out), exist_ok=True)
 if os.path.exists(out):
     os.remove(out)  # the content follows from the inputs: write it fresh
-rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(HEIGHT), "library_rig")
-action = ops_model.action_from_samples(rig, {i + 1: {"pose": p, "residual": 0.0} for i, p in enumerate(poses)}, "walk")
+rig = armature.create_robot_armature(bpy.context, trackjob.standard_model(HEIGHT), "library_rig")
+action = armature.action_from_samples(rig, {i + 1: {"pose": p, "residual": 0.0} for i, p in enumerate(poses)}, "walk")
 name = library.save_action(action, out, tags=("tracked", "walk"), name="walk",
                            metadata={"source": "vtest.avi frames 1-22", "method": result["method"],
                                      "tracked_frames": result.get("solved_frames", [])},

@@ -74,10 +74,10 @@ def main():
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
     out = os.path.abspath(argv[0]) if argv else os.path.join(HERE, "actions.blend")
     from reenact.blender import library
-    from reenact.ops import model as ops_model
+    from reenact.blender import armature
     from reenact.core import trackjob
 
-    obj = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "Robot")
+    obj = armature.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "Robot")
     if os.path.exists(out):
         os.remove(out)
     for name, act in make_actions(obj).items():

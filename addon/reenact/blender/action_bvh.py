@@ -15,6 +15,8 @@ import numpy as np
 
 from ..core import bvh as B
 from ..core import quat as Q
+from ..core import skeleton_map as sm
+from ..core.errors import ReenactError
 
 # Robot-model segment -> BVH joint name (a BVH joint is the segment that starts there).
 EXPORT_NAMES = {
@@ -28,7 +30,7 @@ CM = 100.0
 _C = B.Z_UP_FROM_BVH  # z_up = C @ bvh
 
 
-class BvhExchangeError(ValueError):
+class BvhExchangeError(ReenactError):
     pass
 
 
@@ -128,7 +130,7 @@ def import_bvh(obj, path, name=None, mapping_path=None, frame_start=1):
                 q = Q.make_continuous(Q.quat_from_matrix(basis), axis=0)
                 _write_curves(action, b.name, "rotation_quaternion", frames, q)
                 if j.parent < 0:
-                    p = (root_pos @ _C.T) * data.detect_unit()[1]  # file units -> metres
+                    p = (root_pos @ _C.T) * sm.detect_unit(data)[1]  # file units -> metres
                     loc = (p - np.array(b.head_local, float)) @ R  # R^T (p - head)
                     _write_curves(action, b.name, "location", frames, loc)
         else:
@@ -149,17 +151,16 @@ def _direct(data):
 
 
 def _retarget(obj, data, action, frames, mapping_path):
-    from ..ops import model as ops_model
-    from ..core import skeleton_map as sm
+    from ..blender import armature
 
     try:
-        desc = ops_model.model_description(obj)
-    except ops_model.RigError as exc:
+        desc = armature.model_description(obj)
+    except armature.RigError as exc:
         raise BvhExchangeError(f"{data.path}: its skeleton is not this armature's; retargeting "
                                f"needs a robot-model armature ({exc})") from None
     mapping = sm.load_mapping(mapping_path) if mapping_path else None
     skel = sm.MappedSkeleton(data, mapping)
-    bone_of = ops_model.bone_of(obj)
+    bone_of = armature.bone_of(obj)
     rest_rot = []
     for seg in sm.SEGMENTS:
         b = obj.data.bones.get(bone_of.get(seg[0], seg[0]))

@@ -186,10 +186,10 @@ def _prop(scene, prop):
 
 def _character(context, scene, ch):
     if ch.rig == "robot":
-        from ..ops import model as ops_model
+        from ..blender import armature
         from ..core import trackjob
 
-        obj = ops_model.create_robot_armature(context, trackjob.standard_model(ch.height), ch.name)
+        obj = armature.create_robot_armature(context, trackjob.standard_model(ch.height), ch.name)
         obj.reenact.height = ch.height
     else:
         path, name = ch.rig["blend"], ch.rig["object"]
@@ -220,12 +220,12 @@ def _character(context, scene, ch):
     obj.rotation_mode = 'XYZ'
     obj.rotation_euler = (0.0, 0.0, math.radians(ch.heading))
     if ch.rig == "robot":
-        from ..ops import model as ops_model
+        from ..blender import armature
 
         # The solids mesh follows the armature through its modifier only (not parented): it is
-        # rebuilt where the armature now stands (ops_model's Update Solids).
+        # rebuilt where the armature now stands (blender/armature.py, as Update Solids does).
         bpy.context.view_layer.update()
-        ops_model.build_solids_mesh(obj)
+        armature.build_solids_mesh(obj)
     return obj
 
 

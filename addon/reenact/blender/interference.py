@@ -5,7 +5,7 @@ interpenetration.
 
 A character is an armature whose pose bones carry their segment's solid as the robot model sets
 it (custom properties solid_type, solid_length, solid_radii_base, solid_radii_tip; see
-ops_model); a bone without them gets a capsule of radius DEFAULT_RADIUS_FRACTION of its length.
+blender/armature.py); a bone without them gets a capsule of radius DEFAULT_RADIUS_FRACTION of its length.
 A prop is any other visible mesh object not parented to or deformed by an armature (so not a
 character's solids mesh or skin); the floor (named `floor*` or marked `obj["reenact_floor"]`) is left out.
 """
@@ -164,7 +164,7 @@ def _body_depth(A, B, pa, pb, solid_distance, margin=0.05):
 
 
 def _solid_of(pb):
-    """The segment's solid as the robot model stores it on the pose bone (ops_model: solid_type,
+    """The segment's solid as the robot model stores it on the pose bone (blender/armature.py: solid_type,
     solid_length, solid_radii_base, solid_radii_tip), else a capsule along the bone."""
     if "solid_length" in pb:
         return {"type": str(pb.get("solid_type", "capsule")), "length": float(pb["solid_length"]),

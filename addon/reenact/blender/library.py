@@ -36,7 +36,7 @@ def resolve_path(path=None, context=None):
     `reenact_actions.blend` beside the current .blend (per project)."""
     if path:
         return os.path.abspath(bpy.path.abspath(path))
-    from ..ui import prefs
+    from . import prefs
 
     p = prefs.get(context)
     if p is not None and p.library_path:

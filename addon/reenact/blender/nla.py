@@ -25,6 +25,7 @@ from mathutils import Matrix, Quaternion, Vector
 
 from ..core import schedule as sch
 from ..core.timeline import fill_repeats, mirror_name
+from ..core.errors import ReenactError
 
 TRACK_PREFIX = "reenact "
 DERIVED_KEY = "reenact_schedule_line"   # on derived actions: "<object>:<line index>"
@@ -33,7 +34,7 @@ _S = Matrix.Diagonal((-1.0, 1.0, 1.0, 1.0))
 _CHANNELS = (("location", 3), ("rotation_quaternion", 4), ("scale", 3))
 
 
-class ScheduleBuildError(ValueError):
+class ScheduleBuildError(ReenactError):
     pass
 
 

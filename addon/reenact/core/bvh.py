@@ -14,13 +14,13 @@ Conventions
 - Quaternions are (w, x, y, z).
 """
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import quat as Q
+from .errors import ReenactError
+from .fileio import atomic_write
 
 ROT_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 POS_CHANNELS = ("Xposition", "Yposition", "Zposition")
@@ -31,7 +31,7 @@ Z_UP_FROM_BVH = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.0254 / 0.45, "dm": 0.1}
 
 
-class BvhError(ValueError):
+class BvhError(ReenactError):
     """Bad BVH input; the message names file:line."""
 
 
@@ -142,10 +142,11 @@ class Bvh:
         return P
 
     # --- units -------------------------------------------------------------------------------
-    def detect_unit(self):
-        """(name, metres per unit) from the leg length (hip -> knee -> ankle offsets, about 0.8 m
-        for an adult), picking the nearest known unit on a log scale."""
-        length = _leg_length(self)
+    def detect_unit(self, leg_length=None):
+        """(name, metres per unit) from the leg length in file units (hip -> knee -> ankle, about
+        0.8 m for an adult; skeleton_map.detect_unit finds the leg by its joint names), picking
+        the nearest known unit on a log scale."""
+        length = leg_length
         if length is None or length <= 0:
             # no recognisable leg: the whole skeleton's extent, about 1.7 m
             P = self.rest_positions()
@@ -215,22 +216,6 @@ def _unwrap(eul):
 def _unwrap_like(eul, ref):
     """Shift each angle by multiples of 360 to lie nearest the reference (source) value."""
     return eul + 360.0 * np.round((ref - eul) / 360.0)
-
-
-def _leg_length(bvh):
-    """Thigh + shin length in file units from the automatic joint mapping, or None."""
-    from . import skeleton_map
-    try:
-        m = skeleton_map.auto_map(bvh.names)
-    except ValueError:
-        return None
-    for side in ("left", "right"):
-        names = [m.get(f"{side}_{j}") for j in ("hip", "knee", "ankle")]
-        if all(n is not None and n.end is False for n in names):
-            P = bvh.rest_positions()
-            hip, knee, ankle = (P[bvh.joint_index(n.joint)] for n in names)
-            return float(np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee))
-    return None
 
 
 # --- reading ---------------------------------------------------------------------------------
@@ -467,23 +452,10 @@ def dumps(bvh):
 
 
 def dump(bvh, path):
-    """Write atomically (temporary file in the same folder, then rename)."""
+    """Write atomically (core.fileio)."""
     text = dumps(bvh)
-    folder = os.path.dirname(os.path.abspath(path))
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".bvh", dir=folder)
-    except OSError as exc:  # name the file asked for, not the temporary one
-        raise BvhError(f"{path}: cannot write here ({exc.strerror})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        if isinstance(exc, OSError):  # e.g. a full disk
-            raise BvhError(f"{path}: writing failed ({exc.strerror}); the previous file is unchanged") from None
-        raise
+    with atomic_write(path, error=BvhError) as f:
+        f.write(text)
 
 
 # --- robot world -----------------------------------------------------------------------------

@@ -9,10 +9,13 @@ import errno
 import os
 import re
 
+from . import fileio
+from .errors import ReenactError
+
 _VERSION = re.compile(r"^(?P<base>.*?)\.v(?P<n>\d+)$")
 
 
-class LibraryError(RuntimeError):
+class LibraryError(ReenactError):
     """A library problem in one line that names the file."""
 
 
@@ -90,37 +93,21 @@ class LibraryLock:
 
 
 def temp_path_for(path):
-    folder, name = os.path.split(os.path.abspath(path))
-    return os.path.join(folder, f".{name}.{os.getpid()}.tmp.blend")
+    return fileio.temp_path(path, ".blend")
 
 
 def commit_temp(tmp, path):
-    """Flush `tmp` to disk and rename it over `path`; on failure remove `tmp`, keep `path`."""
+    """Flush `tmp` to disk and rename it over `path` (core.fileio); on failure remove `tmp`,
+    keep `path`. The caller has read the new file back first (a full disk truncates silently)."""
     try:
         if not os.path.exists(tmp) or os.path.getsize(tmp) == 0:
             raise LibraryError(f"{path}: writing the new library failed (empty temporary file); "
                                f"the previous library is intact")
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-        try:
-            dfd = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
-            try:
-                os.fsync(dfd)
-            finally:
-                os.close(dfd)
-        except OSError:
-            pass
+        fileio.commit(tmp, path)
     except BaseException:
         discard_temp(tmp)
         raise
 
 
 def discard_temp(tmp):
-    try:
-        os.remove(tmp)
-    except OSError:
-        pass
+    fileio.discard(tmp)

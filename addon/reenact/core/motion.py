@@ -15,7 +15,7 @@ import re
 
 import numpy as np
 
-from . import quat
+from . import bvh as bvh_mod, quat, skeleton_map
 
 
 @dataclass
@@ -249,9 +249,7 @@ def from_bvh(bvh_data, unit=None):
     """A Motion in the robot world (Z up, metres) from a core.bvh.Bvh: each BVH joint is a
     segment with identity rest rotation; joints with position channels keep their frame-0
     translation as their offset (only the root translates)."""
-    from . import bvh as bvh_mod
-
-    scale = bvh_data.detect_unit()[1] if unit is None else (
+    scale = skeleton_map.detect_unit(bvh_data)[1] if unit is None else (
         bvh_mod.UNITS[unit] if isinstance(unit, str) else float(unit))
     c = bvh_mod.Z_UP_FROM_BVH
     rl = np.einsum("ij,nkjl,ml->nkim", c, bvh_data.local_rotations(), c)

@@ -22,18 +22,19 @@ No bpy here: the parser is pure Python, so it is tested with pytest and fuzzed. 
 """
 from dataclasses import dataclass, field
 
+from .errors import ReenactError
+
 MAX_BYTES = 4 * 1024 * 1024  # a schedule is a few hundred lines; anything this big is a mistake
 OPTIONS = ("blend", "repeat", "mirror", "hold", "inplace")
 _FLAGS = ("mirror", "hold", "inplace")
 
 
-class ScheduleError(ValueError):
+class ScheduleError(ReenactError):
     """A schedule problem, printed as `file:line:column: message`."""
 
     def __init__(self, path, line, column, message):
-        self.path, self.line, self.column, self.message = path, line, column, message
-        where = f"{path}:{line}:{column}" if line else f"{path}"
-        super().__init__(f"{where}: {message}")
+        self.path = path
+        super().__init__(message, path, line, column if line else None)
 
 
 @dataclass

@@ -21,6 +21,9 @@ translation in world. Pixels: x right, y down, origin at the image's top-left co
         "cam_from_world": [[...4x4 row-major...]],
         "cam_from_world_per_frame": {"12": [[...]], ...}   # optional (a solved moving camera)
       },
+      "crop": {"rect": [x, y, w, h], "scale": 3.0},   # optional: track on this rectangle of the
+                                       # video (pixels), enlarged `scale` times (a small actor);
+                                       # camera, markers and results stay in the video's pixels
       "model": {"height": 1.75}        # the standard human scaled to a height, or
              | {"joints": {"pelvis": [x, y, z], ...}},    # built from rest joint positions
                                        # (names: native standard_human_joints / landmarks);
@@ -55,15 +58,19 @@ import json
 import math
 import os
 
+from . import constraint_kinds
+from .errors import ReenactError
+from .fileio import atomic_write
+
 FORMAT_VERSION = 1
-CONSTRAINT_TYPES = ("floor_contact", "foot_plant", "straight_walk", "constant_speed", "plane")
+CONSTRAINT_TYPES = constraint_kinds.NAMES  # the registry's kinds (core/constraint_kinds.py)
 TRACKER_MODES = ("FULL", "PAPER")
 INTERVAL_STARTS = ("TRACK", "INTERPOLATE", "AUTO")
 DEFAULT_SETTINGS = {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
                     "interval_start": "TRACK", "silhouette": False}
 
 
-class ShotError(ValueError):
+class ShotError(ReenactError):
     """Bad shot description: the message names the file and the field (or line:column)."""
 
 
@@ -113,17 +120,10 @@ def load(path, clip=None, constraints_path=None):
 
 
 def save(path, shot):
-    """Write a shot dict atomically (temp file + rename)."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(shot, f, indent=1)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:  # a full disk: no half-written temporary file stays behind
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    """Write a shot dict atomically (core.fileio)."""
+    with atomic_write(path, error=ShotError) as f:
+        json.dump(shot, f, indent=1)
+        f.write("\n")
 
 
 # -- validation ------------------------------------------------------------------------------
@@ -213,17 +213,43 @@ def validate_constraint(src, where, c):
         _fail(src, f"{where}.segment", "expected a segment name")
     out = {"type": kind, "segment": segment, "frames": _frames(src, f"{where}.frames", c.get("frames")),
            "weight": _number(src, f"{where}.weight", c.get("weight", 1.0))}
-    if kind in ("floor_contact", "plane"):
+    k = constraint_kinds.KINDS[kind]
+    if k.plane:
         out["plane"] = _plane(src, f"{where}.plane", c.get("plane", {}))
-    if kind in ("floor_contact", "plane", "foot_plant"):
+    if k.contact:
         out["point"] = _vector(src, f"{where}.point", c.get("point", [0, 0, 0]), 3)  # segment frame
-    if kind == "straight_walk":
+    if k.direction:
         d = _vector(src, f"{where}.direction", c.get("direction", [0, -1, 0]), 3)
         n = math.sqrt(sum(x * x for x in d))
         if n < 1e-9:
             _fail(src, f"{where}.direction", "zero direction")
         out["direction"] = [x / n for x in d]
     return out
+
+
+def camera_from_film(film_camera, cam_from_world):
+    """The shot's camera dialect (the only one the tracker reads) from a synthetic film's
+    camera ({"f", "cx", "cy", "width", "height"}, bench/synthetic/film.py's truth files)."""
+    c = film_camera
+    return {"focal_px": float(c["f"]), "principal": [float(c["cx"]), float(c["cy"])],
+            "size": [int(c["width"]), int(c["height"])],
+            "cam_from_world": [[float(x) for x in row] for row in cam_from_world],
+            "cam_from_world_per_frame": {}}
+
+
+def validate_crop(src, where, c, size=None):
+    """{"rect": [x, y, w, h] (integer pixels of the video), "scale": s > 0}."""
+    if not isinstance(c, dict):
+        _fail(src, where, "expected {\"rect\": [x, y, w, h], \"scale\": s}")
+    rect = _vector(src, f"{where}.rect", c.get("rect"), 4)
+    if any(v != int(v) for v in rect) or rect[0] < 0 or rect[1] < 0 or rect[2] < 1 or rect[3] < 1:
+        _fail(src, f"{where}.rect", "expected whole pixels [x, y, w, h] with x, y >= 0 and w, h >= 1")
+    if size and (rect[0] + rect[2] > size[0] or rect[1] + rect[3] > size[1]):
+        _fail(src, f"{where}.rect", f"reaches past the camera's {size[0]}x{size[1]} pixels")
+    scale = _number(src, f"{where}.scale", c.get("scale", 1.0))
+    if not 0 < scale <= 16:
+        _fail(src, f"{where}.scale", "expected a scale in (0, 16]")
+    return {"rect": [int(v) for v in rect], "scale": scale}
 
 
 def validate(data, src="<shot>"):
@@ -272,6 +298,8 @@ def validate(data, src="<shot>"):
             _fail(src, f"camera.cam_from_world_per_frame.{k}", "key must be a frame number")
         camera["cam_from_world_per_frame"][f] = _matrix4(src, f"camera.cam_from_world_per_frame.{k}", m)
     shot["camera"] = camera
+    if data.get("crop") is not None:
+        shot["crop"] = validate_crop(src, "crop", data["crop"], camera.get("size"))
 
     model = data.get("model", {"height": 1.75})
     if not isinstance(model, dict):

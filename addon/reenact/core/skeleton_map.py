@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import bvh as B
 from . import quat as Q
 
 SIDES = ("left", "right")
@@ -254,7 +255,6 @@ class MappedSkeleton:
     the rest joint positions for `human_from_joints`, and poses for the standard segments."""
 
     def __init__(self, bvh, mapping=None, unit=None):
-        from . import bvh as B
         self.bvh = bvh
         if mapping is None:
             try:
@@ -263,7 +263,7 @@ class MappedSkeleton:
                 raise ValueError(f"{bvh.path}: {exc}") from None
         self.mapping = dict(mapping)
         check_mapping(self.mapping, bvh)
-        self.unit = bvh.detect_unit() if unit is None else (unit, B.UNITS[unit])
+        self.unit = detect_unit(bvh) if unit is None else (unit, B.UNITS[unit])
         self.scale = self.unit[1]
         self._leg = None
         P, _, R, _ = B.world_positions(bvh, self.scale)
@@ -301,7 +301,6 @@ class MappedSkeleton:
         return d / np.linalg.norm(d) * length
 
     def _robot_positions(self, P, R):
-        from . import bvh as B
         C = B.Z_UP_FROM_BVH
         out = {}
         for robot, src in self.mapping.items():
@@ -565,3 +564,23 @@ def hinge_project(rest_model, deltas, hinge_range=(-0.1, 2.7)):
             D[f, c] = Wk2 @ P_c @ _rot_x(theta) @ Rr[c].T
         del lower
     return D
+
+
+def leg_length(bvh):
+    """Thigh + shin length in file units from the automatic joint mapping, or None."""
+    try:
+        m = auto_map(bvh.names)
+    except ValueError:
+        return None
+    for side in ("left", "right"):
+        names = [m.get(f"{side}_{j}") for j in ("hip", "knee", "ankle")]
+        if all(n is not None and n.end is False for n in names):
+            P = bvh.rest_positions()
+            hip, knee, ankle = (P[bvh.joint_index(n.joint)] for n in names)
+            return float(np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee))
+    return None
+
+
+def detect_unit(bvh):
+    """(unit name, metres per unit) of a BVH from its leg, found by joint names (Bvh.detect_unit)."""
+    return bvh.detect_unit(leg_length(bvh))

@@ -1,6 +1,11 @@
 """Runs a shot (core.shot dict) through the native core: builds the robot model, aligns 2D joint
-markers into keyframe poses (seed Fig. 5) and tracks the frame range (seed §2.2-3). No bpy: the
-Blender operators and `./reenact track --clip` both call this.
+markers into keyframe poses (seed Fig. 5) and tracks the frame range (seed §2.2-3). No bpy.
+
+The one tracker path: `run_tracker` is the only call of `_native.track` in the product. The
+Track Actor operator, `./reenact track`, the demo (`track(shot)`) and `./reenact bench
+synthetic` (`run_tracker` with its prepared model, cameras and true keyframe poses) all go
+through it, so every figure comes from the same code. Cameras are in the shot's dialect
+(core.shot: focal_px, principal, size, cam_from_world), turned native in `native_camera` only.
 
 Model description (stored on an armature as JSON and used by the add-on's pose conversion):
     {"joints": {joint: [x, y, z]},            # rest joints it was built from (native names)
@@ -8,11 +13,13 @@ Model description (stored on an armature as JSON and used by the add-on's pose c
      "landmarks": [{"name", "segment" (index), "p_segment" [x, y, z]}]}
 """
 import math
+import os
 import re
 
 import numpy as np
 
 from .. import native
+from . import constraint_kinds
 
 MIN_ALIGN_MARKERS = 6
 
@@ -213,45 +220,10 @@ def align(model_desc, camera, cam_from_world, markers, init_pose):
 
 # -- tracking --------------------------------------------------------------------------------
 
-def _horizontal(v):
-    v = np.array(v, float)
-    v[2] = 0.0
-    norm = np.linalg.norm(v)
-    return v / norm if norm > 1e-9 else np.array([0.0, -1.0, 0.0])
-
-
 def native_constraints(shot, keyframes):
-    """Shot scene constraints -> the native tracker's dicts (frames 0-based)."""
-    out = []
-    path = None
-    if len(keyframes) >= 2:
-        path = _horizontal(np.subtract(keyframes[-1]["root_translation"], keyframes[0]["root_translation"]))
-    for i, c in enumerate(shot["constraints"]):
-        frames = (c["frames"][0] - 1, c["frames"][1] - 1)
-        base = {"name": f"{c['type']}:{c['segment']}", "frames": frames, "weight": float(c["weight"])}
-        if c["type"] in ("floor_contact", "plane"):
-            n_ = np.asarray(c["plane"]["normal"], float)
-            base.update(point=(c["segment"], tuple(c.get("point", (0, 0, 0)))), quantity="position",
-                        normal=tuple(n_), offset=float(n_ @ np.asarray(c["plane"]["point"], float)))
-        elif c["type"] == "foot_plant":
-            # a planted foot does not move: zero velocity of its point along x, y and z (three
-            # rows d^T qdot = 0 of seed eq. 14); holds the depth a single view leaves open
-            for axis, normal in zip("xyz", np.eye(3)):
-                out.append(dict(base, name=f"{base['name']}:{axis}", point=(c["segment"], tuple(c.get("point", (0, 0, 0)))),
-                                quantity="velocity", normal=tuple(normal), offset=0.0))
-            continue
-        elif c["type"] == "straight_walk":
-            d = _horizontal(c["direction"])
-            across = np.cross(np.array([0.0, 0.0, 1.0]), d)
-            base.update(point=c["segment"], quantity="velocity", normal=tuple(across), offset=0.0)
-        elif c["type"] == "constant_speed":
-            d = _horizontal(c["direction"]) if "direction" in c else (path if path is not None else None)
-            if d is None:
-                raise ValueError(f"constraints[{i}] constant_speed: needs a 'direction' or two keyframes "
-                                 "to tell the walking direction")
-            base.update(point=c["segment"], quantity="acceleration", normal=tuple(d), offset=0.0)
-        out.append(base)
-    return out
+    """Shot scene constraints -> the native tracker's rows (frames 0-based), by their kinds
+    (core.constraint_kinds)."""
+    return constraint_kinds.native_rows(shot["constraints"], keyframes)
 
 
 def native_settings(settings):
@@ -271,17 +243,43 @@ def native_settings(settings):
     return s
 
 
-def open_clip(path, levels=4):
-    import os
-
+def open_clip(path, levels=4, crop=None, foreground=False):
+    """The shot's clip (or its foreground against the clean plate), through the shot's crop."""
     if not path:
         raise ValueError("the shot names no clip (give --clip VIDEO)")
     if not os.path.isfile(path):
         raise ValueError(f"{path}: clip file not found")
-    clip = _n().Clip(path, levels=levels)
+    extra = {"crop": tuple(crop["rect"]), "scale": float(crop["scale"])} if crop else {}
+    clip = _n().Clip(path, levels=levels, foreground=foreground, **extra)
     if clip.frame_count <= 0:
         raise ValueError(f"{path}: the clip has no frames")
     return clip
+
+
+def camera_in_crop(camera, crop, clip):
+    """The shot's camera seen in the crop's output pixels (pixel centres at integers)."""
+    (x0, y0, _w, _h), s = crop["rect"], crop["scale"]
+    size = camera.get("size") or [clip.width / s, clip.height / s]
+    cx, cy = camera.get("principal") or [size[0] / 2.0, size[1] / 2.0]
+    return dict(camera, focal_px=camera["focal_px"] * s, size=[clip.width, clip.height],
+                principal=[(cx - x0 + 0.5) * s - 0.5, (cy - y0 + 0.5) * s - 0.5])
+
+
+def shot_cameras(shot, camera, frame_count):
+    """One native camera, or one per clip frame for a moving camera."""
+    if camera["cam_from_world_per_frame"]:
+        return [native_camera(camera, shot_cam(shot, f + 1)) for f in range(frame_count)]
+    return native_camera(camera, camera["cam_from_world"])
+
+
+def run_tracker(model, clip, cameras, keyframe_poses, settings, first_frame, last_frame,
+                scene_constraints=None, joint_tracks=None, progress=None, silhouette=None):
+    """THE call of the native tracker (seed §2.2-3) in the product: prepared native model, clip,
+    camera(s) and keyframe poses ({0-based frame: Pose or pose array}), 0-based frame range.
+    Returns the native result dict (poses, solved, residual, points, confidence, status, ...)."""
+    return _n().track(model, clip, cameras, keyframe_poses, scene_constraints=scene_constraints or None,
+                      joint_tracks=joint_tracks or None, settings=settings, first_frame=first_frame,
+                      last_frame=last_frame, progress=progress, silhouette=silhouette)
 
 
 def video_frames_in(message):
@@ -293,12 +291,14 @@ def video_frames_in(message):
 def track(shot, video_range=None, progress=None, stop_after=0):
     """Track a shot over video frames [first, last] (1-based, inclusive; default the shot's
     frame_range or first keyframe .. clip end). `progress(fraction, message)` returns False to
-    cancel. Returns {"frames": [{frame, root_translation, rotations, residual, confidence,
-    joints_2d}], "cancelled", "status", "error", "warnings" (trouble the tracker recovered from,
+    cancel. Returns {"frames": [{frame, root_translation, rotations, residual, points,
+    confidence, joints_2d}], "cancelled", "status", "error", "warnings" (trouble the tracker recovered from,
     e.g. a starting pass that diverged), "keyframes" (as used)}."""
     n = _n()
     settings = native_settings(shot["settings"])
-    clip = open_clip(shot.get("clip"), levels=max(4, settings["pyramid_levels"]))
+    levels = max(4, settings["pyramid_levels"])
+    crop = shot.get("crop")
+    clip = open_clip(shot.get("clip"), levels, crop)
     model = native_model(shot["model"])
     keyframes = keyframes_with_markers(shot, describe_spec(shot["model"]), progress)
     if not keyframes:
@@ -311,12 +311,11 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         raise ValueError(f"no keyframe inside frames {first}-{last} (keyframes at "
                          f"{', '.join(str(k['frame']) for k in keyframes)}): align one first")
     cam = shot["camera"]
-    if cam["cam_from_world_per_frame"]:
-        cameras = [native_camera(cam, shot_cam(shot, f + 1)) for f in range(clip.frame_count)]
-    else:
-        cameras = native_camera(cam, cam["cam_from_world"])
+    # the tracker sees the crop's pixels; joints_2d are projected in the video's (the shot's)
+    view = shot_cameras(shot, cam, clip.frame_count)
+    cameras = shot_cameras(shot, camera_in_crop(cam, crop, clip), clip.frame_count) if crop else view
     size = cam.get("size")
-    if size and (size[0] != clip.width or size[1] != clip.height):
+    if not crop and size and (size[0] != clip.width or size[1] != clip.height):
         raise ValueError(f"{shot['clip']}: the camera is for {size[0]}x{size[1]} pixels but the clip is "
                          f"{clip.width}x{clip.height}")
     joint_tracks = []
@@ -347,11 +346,10 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     if shot["settings"].get("silhouette"):
         if progress is not None:
             progress(0.0, "clean plate (median of 60 frames)")
-        silhouette = n.Clip(shot["clip"], levels=max(4, settings["pyramid_levels"]), foreground=True)
-    out = n.track(model, clip, cameras, {k["frame"] - 1: to_native_pose(model, k) for k in inside},
-                  scene_constraints=native_constraints(shot, inside) or None,
-                  joint_tracks=joint_tracks or None, settings=settings,
-                  first_frame=first - 1, last_frame=last - 1, progress=on_frame, silhouette=silhouette)
+        silhouette = open_clip(shot["clip"], levels, crop, foreground=True)
+    out = run_tracker(model, clip, cameras, {k["frame"] - 1: to_native_pose(model, k) for k in inside},
+                      settings, first - 1, last - 1, scene_constraints=native_constraints(shot, inside),
+                      joint_tracks=joint_tracks, progress=on_frame, silhouette=silhouette)
     frames = []
     poses = np.asarray(out["poses"], float)
     names = model.segment_names
@@ -362,9 +360,10 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         frames.append({"frame": int(out["first_frame"]) + i + 1,
                        "root_translation": [float(x) for x in row[:3]],
                        "rotations": {name: [float(x) for x in row[3 + 4 * k: 7 + 4 * k]] for k, name in enumerate(names)},
-                       "residual": float(out["residual"][i]), "confidence": float(out["confidence"][i]),
-                       "joints_2d": project_joints(model, cameras[int(out["first_frame"]) + i]
-                                                   if isinstance(cameras, list) else cameras, p)})
+                       "residual": float(out["residual"][i]), "points": int(out["points"][i]),
+                       "confidence": float(out["confidence"][i]),
+                       "joints_2d": project_joints(model, view[int(out["first_frame"]) + i]
+                                                   if isinstance(view, list) else view, p)})
     status = out["status"]
     return {"frames": frames, "cancelled": status == "cancelled", "status": status,
             "error": video_frames_in(out.get("error")) or None,

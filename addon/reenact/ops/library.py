@@ -1,10 +1,11 @@
 """Blender side of the action library: browse, filter, rename, link/append, save (thin over
-library.py)."""
+blender/library.py)."""
 import os
 
 import bpy
 from bpy.props import BoolProperty, CollectionProperty, IntProperty, PointerProperty, StringProperty
 
+from . import run_reported
 from ..core.library import LibraryError
 
 
@@ -54,11 +55,7 @@ class _LibraryOp:
                             description="Library .blend (empty: the panel's or preferences' library)")
 
     def run(self, context, fn):
-        try:
-            return fn(_path(self, context))
-        except LibraryError as exc:
-            self.report({'ERROR'}, str(exc))
-            return {'CANCELLED'}
+        return run_reported(self, lambda: fn(_path(self, context)))
 
 
 class REENACT_OT_library_refresh(_LibraryOp, bpy.types.Operator):
@@ -243,53 +240,9 @@ class REENACT_OT_import_bvh(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class REENACT_UL_library(bpy.types.UIList):
-    """Library actions; the filter matches names and tags."""
-
-    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
-        row = layout.row(align=True)
-        row.label(text=item.name, icon='ACTION')
-        row.label(text=item.tags)
-        row.label(text=item.frames)
-
-    def filter_items(self, context, data, propname):
-        items = getattr(data, propname)
-        needle = self.filter_name.lower()
-        flags = [self.bitflag_filter_item if not needle or needle in it.name.lower()
-                 or needle in it.tags.lower() else 0 for it in items]
-        order = bpy.types.UI_UL_list.sort_items_by_name(items, "name") if self.use_filter_sort_alpha else []
-        return flags, order
-
-
-class REENACT_PT_library(bpy.types.Panel):
-    bl_label = "Action Library"
-    bl_space_type = 'VIEW_3D'
-    bl_region_type = 'UI'
-    bl_category = "Reenact"
-
-    def draw(self, context):
-        layout = self.layout
-        state = context.scene.reenact_library
-        layout.prop(state, "path")
-        layout.operator("reenact.library_refresh", icon='FILE_REFRESH')
-        layout.template_list("REENACT_UL_library", "", state, "items", state, "index", rows=5)
-        row = layout.row(align=True)
-        op = row.operator("reenact.library_load", text="Append", icon='APPEND_BLEND')
-        op.link, op.assign = False, True
-        op = row.operator("reenact.library_load", text="Link", icon='LINK_BLEND')
-        op.link, op.assign = True, True
-        row.operator("reenact.library_rename", text="Rename", icon='SORTALPHA')
-        layout.operator("reenact.library_save", icon='EXPORT')
-        row = layout.row(align=True)
-        row.operator("reenact.import_bvh", text="Import BVH", icon='IMPORT')
-        row.operator("reenact.export_bvh", text="Export BVH", icon='EXPORT')
-        if 0 <= state.index < len(state.items) and state.items[state.index].source:
-            layout.label(text=f"Source: {state.items[state.index].source}", icon='FILE_MOVIE')
-
-
 classes = (REENACT_PG_library_item, REENACT_PG_library, REENACT_OT_library_refresh,
            REENACT_OT_library_load, REENACT_OT_library_save, REENACT_OT_library_rename,
-           REENACT_OT_export_bvh, REENACT_OT_import_bvh, REENACT_UL_library, REENACT_PT_library)
+           REENACT_OT_export_bvh, REENACT_OT_import_bvh)
 
 
 def register_extra():

@@ -10,13 +10,15 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
+from . import reported
 from ..core import quat
 from ..core.motion import Motion, Skeleton
+from ..core.errors import ReenactError
 
 # -- action <-> Motion --------------------------------------------------------------------------
 
 
-class ModifyError(Exception):
+class ModifyError(ReenactError):
     """A one-line problem for the artist."""
 
 
@@ -180,13 +182,9 @@ class _Modify:
         o = context.active_object
         return o is not None and o.type == 'ARMATURE'
 
+    @reported
     def execute(self, context):
-        try:
-            msg = self.modify(context)
-        except (ModifyError, ValueError) as e:
-            self.report({'ERROR'}, str(e))
-            return {'CANCELLED'}
-        self.report({'INFO'}, msg)
+        self.report({'INFO'}, self.modify(context))
         return {'FINISHED'}
 
 
@@ -220,12 +218,9 @@ class REENACT_OT_add_warp_key(bpy.types.Operator):
     def poll(cls, context):
         return _Modify.poll(context)
 
+    @reported
     def execute(self, context):
-        try:
-            arm, action = _active_armature(context)
-        except ModifyError as e:
-            self.report({'ERROR'}, str(e))
-            return {'CANCELLED'}
+        arm, action = _active_armature(context)
         name = _warp_source(action).name + EDITS_SUFFIX
         edits = bpy.data.actions.get(name) or bpy.data.actions.new(name)
         edits.use_fake_user = True
@@ -456,12 +451,12 @@ def sole_offset(arm, motion):
     stands over its sole at rest, in armature space: Move to Floor puts the soles on the floor,
     not the joints. A robot model (or a rig mapped to one) has foot solids to tell; another rig
     is taken to have its toe joints on the sole (0)."""
-    from . import model as ops_model
+    from ..blender import armature
     from ..core.motion import find_legs
 
     try:
-        desc = ops_model.model_description(arm)
-    except ops_model.RigError:
+        desc = armature.model_description(arm)
+    except armature.RigError:
         return 0.0
     seg_of_bone = {s["bone"]: s for s in desc["segments"] if s.get("bone")}
     offsets = []
@@ -471,7 +466,7 @@ def sole_offset(arm, motion):
         if s is None:
             return 0.0
         rest = np.asarray(s["world_from_segment_rest"], float)
-        sole = rest[:3, :3] @ np.asarray(ops_model.contact_point(arm, s["name"])) + rest[:3, 3]
+        sole = rest[:3, :3] @ np.asarray(armature.contact_point(arm, s["name"])) + rest[:3, 3]
         offsets.append(arm.data.bones[name].head_local.z - sole[2])
     return max(0.0, float(min(offsets)))
 
@@ -527,33 +522,10 @@ class REENACT_OT_fix_foot_contact(_Modify, bpy.types.Operator):
                 f"{out.meta['foot_contact']['max_hip_drop'] * 100:.1f} cm")
 
 
-class REENACT_PT_modify(bpy.types.Panel):
-    bl_label = "Modify Motion"
-    bl_idname = "REENACT_PT_modify"
-    bl_space_type = 'VIEW_3D'
-    bl_region_type = 'UI'
-    bl_category = "Reenact"
-
-    def draw(self, context):
-        col = self.layout.column(align=True)
-        col.operator(REENACT_OT_add_warp_key.bl_idname, icon='KEY_HLT')
-        col.operator(REENACT_OT_warp_motion.bl_idname, icon='MOD_SIMPLEDEFORM')
-        col.operator(REENACT_OT_join_action.bl_idname, icon='ACTION_TWEAK')
-        col.operator(REENACT_OT_potential_field.bl_idname, icon='FORCE_CHARGE')
-        col.operator(REENACT_OT_fix_foot_contact.bl_idname, icon='CON_FLOOR')
-        o = context.active_object
-        if o is not None and o.animation_data and o.animation_data.action:
-            a = o.animation_data.action
-            self.layout.label(text=f"Action: {a.name}")
-            if a.get("reenact_modified_from"):
-                self.layout.label(text=f"from: {a['reenact_modified_from']}")
-
-
 classes = (
     REENACT_OT_add_warp_key,
     REENACT_OT_warp_motion,
     REENACT_OT_join_action,
     REENACT_OT_potential_field,
     REENACT_OT_fix_foot_contact,
-    REENACT_PT_modify,
 )

@@ -148,27 +148,7 @@ def _on_depsgraph(scene, depsgraph):
         bpy.app.timers.register(_placement_check, first_interval=0.6)
 
 
-class REENACT_PT_schedule(bpy.types.Panel):
-    bl_label = "Schedule & Placement"
-    bl_space_type = 'VIEW_3D'
-    bl_region_type = 'UI'
-    bl_category = "Reenact"
-
-    def draw(self, context):
-        layout = self.layout
-        obj = context.active_object
-        if obj is not None and obj.type == 'ARMATURE':
-            layout.label(text=f"Character: {obj.name}", icon='ARMATURE_DATA')
-            if obj.get("reenact_schedule"):
-                layout.label(text=str(obj["reenact_schedule"]), icon='FILE_TEXT')
-        layout.operator("reenact.import_schedule", icon='NLA')
-        layout.operator("reenact.check_interference", icon='MOD_PHYSICS')
-        layout.prop(context.scene, "reenact_check_on_placement")
-        for line in list(context.scene.get("reenact_interference", []))[:8]:
-            layout.label(text=str(line), icon='ERROR')
-
-
-classes = (REENACT_OT_import_schedule, REENACT_OT_check_interference, REENACT_PT_schedule)
+classes = (REENACT_OT_import_schedule, REENACT_OT_check_interference)
 
 
 def register_extra():

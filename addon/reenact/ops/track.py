@@ -10,15 +10,17 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from .. import native
-from . import model as ops_model
-from ..ui import props
-from ..core import posecurve
+from ..blender import armature
+from . import run_reported
+from ..blender import props
+from ..core import constraint_kinds, posecurve
 from ..core import shot as shotfmt
+from ..core.errors import ReenactError
 
 ACTION_PREFIX = "track"
 
 
-class UserError(Exception):
+class UserError(ReenactError):
     """A one-line message for self.report({'ERROR'})."""
 
 
@@ -201,18 +203,8 @@ def upsert_keyframe(obj, frame, pose, source='POSE', error_px=-1.0):
     item.pose_json = json.dumps(pose)
     item.error_px = error_px
     obj.reenact.keyframe_index = list(kfs).index(item)
-    ops_model.key_pose(obj, frame)
+    armature.key_pose(obj, frame)
     return item
-
-
-def _report_errors(op, fn):
-    """Run fn(); turn user errors and native errors into one report line + CANCELLED."""
-    try:
-        return fn()
-    except (UserError, ValueError, RuntimeError, shotfmt.ShotError, native.NativeMissing,
-            ops_model.RigError) as exc:
-        op.report({'ERROR'}, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
-        return {'CANCELLED'}
 
 
 def _need_actor(context):
@@ -233,7 +225,7 @@ class REENACT_OT_setup_from_clip(bpy.types.Operator):
                              description="Load this video first (empty: the Clip Editor's clip)")
 
     def execute(self, context):
-        return _report_errors(self, lambda: self._run(context))
+        return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
         if self.filepath:
@@ -274,12 +266,12 @@ class REENACT_OT_mark_keyframe(bpy.types.Operator):
     bl_options = {'REGISTER', 'UNDO'}
 
     def execute(self, context):
-        return _report_errors(self, lambda: self._run(context))
+        return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
         obj = _need_actor(context)
         frame = context.scene.frame_current
-        upsert_keyframe(obj, frame, ops_model.read_pose(obj))
+        upsert_keyframe(obj, frame, armature.read_pose(obj))
         self.report({'INFO'}, f"Keyframe at frame {frame} ({len(obj.reenact.keyframes)} keyframes)")
         return {'FINISHED'}
 
@@ -302,14 +294,14 @@ class REENACT_OT_jump_to_keyframe(bpy.types.Operator):
     index: IntProperty(default=-1, description="Keyframe index (-1: the selected one)")
 
     def execute(self, context):
-        return _report_errors(self, lambda: self._run(context))
+        return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
         obj = _need_actor(context)
         kfs, i = _chosen_keyframe(obj, self.index)
         obj.reenact.keyframe_index = i
         context.scene.frame_set(kfs[i].frame)
-        ops_model.apply_pose(obj, json.loads(kfs[i].pose_json))
+        armature.apply_pose(obj, json.loads(kfs[i].pose_json))
         return {'FINISHED'}
 
 
@@ -322,7 +314,7 @@ class REENACT_OT_remove_keyframe(bpy.types.Operator):
     index: IntProperty(default=-1, description="Keyframe index (-1: the selected one)")
 
     def execute(self, context):
-        return _report_errors(self, lambda: self._run(context))
+        return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
         obj = _need_actor(context)
@@ -344,14 +336,14 @@ class REENACT_OT_add_joint_marker(bpy.types.Operator):
     joint: StringProperty(name="Joint")
 
     def execute(self, context):
-        return _report_errors(self, lambda: self._run(context))
+        return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
         obj = _need_actor(context)
         clip = context_clip(context)
         if clip is None:
             raise UserError("no clip: run Set Up from Clip first")
-        names = ops_model.landmark_names(obj)
+        names = armature.landmark_names(obj)
         if self.joint not in names:
             raise UserError(f"'{self.joint}' is not a joint of the robot model "
                             f"(joints: {', '.join(names)})")
@@ -359,7 +351,7 @@ class REENACT_OT_add_joint_marker(bpy.types.Operator):
         cf = video_frame(clip, frame) - clip.frame_offset
         camera = shot_camera(context, clip, obj, [frame])
         cam_from_world = shotfmt.cam_from_world_at(camera, video_frame(clip, frame))
-        xy = ops_model.project_landmarks(obj, camera, cam_from_world).get(self.joint)
+        xy = armature.project_landmarks(obj, camera, cam_from_world).get(self.joint)
         w, h = clip.size
         co = (0.5, 0.5) if xy is None else (min(max(xy[0] / w, 0.0), 1.0), min(max(1.0 - xy[1] / h, 0.0), 1.0))
         track = clip.tracking.tracks.get(self.joint) or clip.tracking.tracks.new(name=self.joint, frame=cf)
@@ -380,7 +372,7 @@ class REENACT_OT_align_from_markers(bpy.types.Operator):
     frame: IntProperty(default=-1, description="Scene frame (-1: the current frame)")
 
     def execute(self, context):
-        return _report_errors(self, lambda: self._run(context))
+        return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
         from ..core import trackjob
@@ -393,7 +385,7 @@ class REENACT_OT_align_from_markers(bpy.types.Operator):
         frame = scene.frame_current if self.frame < 0 else self.frame
         if frame != scene.frame_current:
             scene.frame_set(frame)
-        names = ops_model.landmark_names(obj)
+        names = armature.landmark_names(obj)
         markers = joint_markers(clip, video_frame(clip, frame) - clip.frame_offset, names)
         if len(markers) < trackjob.MIN_ALIGN_MARKERS:
             raise UserError(f"frame {frame}: {len(markers)} joint markers; alignment needs at least "
@@ -401,9 +393,9 @@ class REENACT_OT_align_from_markers(bpy.types.Operator):
                             f"{', '.join(names[:4])}, ...)")
         camera = shot_camera(context, clip, obj, [frame])
         cam_from_world = shotfmt.cam_from_world_at(camera, video_frame(clip, frame))
-        model = ops_model.model_description(obj)
-        pose, err = trackjob.align(model, camera, cam_from_world, markers, ops_model.read_pose(obj))
-        ops_model.apply_pose(obj, pose)
+        model = armature.model_description(obj)
+        pose, err = trackjob.align(model, camera, cam_from_world, markers, armature.read_pose(obj))
+        armature.apply_pose(obj, pose)
         upsert_keyframe(obj, frame, pose, source='MARKERS', error_px=err)
         self.report({'INFO'}, f"Aligned frame {frame} from {len(markers)} joint markers: "
                               f"mean error {err:.2f} px")
@@ -456,8 +448,8 @@ def _direction_empty(scene, name, location, direction):
 
 
 def default_segment(obj, kind):
-    segs = ops_model.segment_names(obj)
-    if kind in ('FLOOR_CONTACT', 'PLANE', 'FOOT_PLANT'):
+    segs = armature.segment_names(obj)
+    if constraint_kinds.by_enum(kind).contact:
         return next((s for s in segs if s.startswith("foot")), segs[-1] if segs else "")
     return segs[0] if segs else ""
 
@@ -487,15 +479,15 @@ class REENACT_OT_add_scene_constraint(bpy.types.Operator):
         return context.window_manager.invoke_props_dialog(self)
 
     def execute(self, context):
-        return _report_errors(self, lambda: self._run(context))
+        return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
         obj = _need_actor(context)
         scene = context.scene
         segment = self.segment or default_segment(obj, self.kind)
-        if segment not in ops_model.segment_names(obj):
+        if segment not in armature.segment_names(obj):
             raise UserError(f"'{segment}' is not a segment of the robot model "
-                            f"(segments: {', '.join(ops_model.segment_names(obj))})")
+                            f"(segments: {', '.join(armature.segment_names(obj))})")
         start = scene.frame_current if self.frame_start < 0 else self.frame_start
         end = scene.frame_end if self.frame_end < 0 else self.frame_end
         if end < start:
@@ -505,16 +497,18 @@ class REENACT_OT_add_scene_constraint(bpy.types.Operator):
             target = bpy.data.objects.get(self.target)
             if target is None:
                 raise UserError(f"no object named '{self.target}'")
-        elif self.kind == 'FLOOR_CONTACT':
-            target = _plane_object(scene, "Floor")
-        elif self.kind == 'PLANE':
-            target = _plane_object(scene, f"Plane {segment} {start}-{end}", ops_model.segment_head(obj, segment), 1.0)
-        elif self.kind == 'STRAIGHT_WALK':
-            direction = ops_model.walking_direction(obj)
-            target = _direction_empty(scene, f"Walk {start}-{end}", ops_model.segment_head(obj, segment), direction)
+        else:  # the scene object the kind reads, made for the artist to move
+            kind = constraint_kinds.by_enum(self.kind)
+            if kind.target == "floor":
+                target = _plane_object(scene, "Floor")
+            elif kind.target == "plane":
+                target = _plane_object(scene, f"Plane {segment} {start}-{end}", armature.segment_head(obj, segment), 1.0)
+            elif kind.target == "direction":
+                direction = armature.walking_direction(obj)
+                target = _direction_empty(scene, f"Walk {start}-{end}", armature.segment_head(obj, segment), direction)
         c = obj.reenact.constraints.add()
         c.kind, c.segment, c.frame_start, c.frame_end, c.target = self.kind, segment, start, end, target
-        c.name = f"{dict((k, n) for k, n, _ in props.CONSTRAINT_KINDS)[self.kind]}: {segment} {start}-{end}"
+        c.name = f"{constraint_kinds.by_enum(self.kind).label}: {segment} {start}-{end}"
         obj.reenact.constraint_index = len(obj.reenact.constraints) - 1
         self.report({'INFO'}, f"Added scene constraint {c.name}")
         return {'FINISHED'}
@@ -529,7 +523,7 @@ class REENACT_OT_remove_scene_constraint(bpy.types.Operator):
     index: IntProperty(default=-1)
 
     def execute(self, context):
-        return _report_errors(self, lambda: self._run(context))
+        return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
         obj = _need_actor(context)
@@ -548,17 +542,17 @@ def constraints_for_shot(obj, clip):
     for c in obj.reenact.constraints:
         if not c.enabled:
             continue
-        d = {"type": props.KIND_TO_SHOT[c.kind], "segment": c.segment, "weight": c.weight,
+        kind = constraint_kinds.by_enum(c.kind)
+        d = {"type": kind.name, "segment": c.segment, "weight": c.weight,
              "frames": [video_frame(clip, c.frame_start), video_frame(clip, c.frame_end)]}
-        if c.kind in ('FLOOR_CONTACT', 'PLANE'):
+        if kind.plane:
             if c.target is None:
                 raise UserError(f"scene constraint '{c.name}' has no plane object")
-            d["plane"] = ops_model.plane_in_armature_space(obj, c.target)
-            d["point"] = ops_model.contact_point(obj, c.segment)
-        elif c.kind == 'FOOT_PLANT':
-            d["point"] = ops_model.contact_point(obj, c.segment)
-        elif c.kind == 'STRAIGHT_WALK':
-            d["direction"] = ops_model.direction_in_armature_space(obj, c.target) if c.target else [0, -1, 0]
+            d["plane"] = armature.plane_in_armature_space(obj, c.target)
+        if kind.contact:
+            d["point"] = armature.contact_point(obj, c.segment)
+        if kind.direction:
+            d["direction"] = armature.direction_in_armature_space(obj, c.target) if c.target else [0, -1, 0]
         out.append(d)
     del world_from_arm
     return out
@@ -576,7 +570,7 @@ def shot_from_scene(context, obj, frame_range=None):
     scene = context.scene
     first, last = frame_range or (scene.frame_start, scene.frame_end)
     keyframes = [dict(json.loads(k.pose_json), frame=video_frame(clip, k.frame)) for k in obj.reenact.keyframes]
-    markers = all_joint_markers(clip, ops_model.landmark_names(obj))
+    markers = all_joint_markers(clip, armature.landmark_names(obj))
     if not keyframes:
         raise UserError("no keyframes: pose the armature over the clip and Mark Keyframe, "
                         "or Align from Markers")
@@ -586,7 +580,7 @@ def shot_from_scene(context, obj, frame_range=None):
             "frame_range": [video_frame(clip, first), video_frame(clip, last)],
             "fps": clip.fps if clip.fps > 0 else scene.render.fps / scene.render.fps_base,
             "camera": shot_camera(context, clip, obj, frames),
-            "model": trackjob.model_spec(ops_model.model_description(obj)),
+            "model": trackjob.model_spec(armature.model_description(obj)),
             "keyframes": keyframes, "markers": markers,
             "constraints": constraints_for_shot(obj, clip),
             "settings": {"mode": a.mode, "pyramid_levels": a.pyramid_levels,
@@ -607,7 +601,7 @@ def add_boundary_keyframes(obj, clip, shot, scene_range):
         vf = video_frame(clip, f)
         if vf in have:
             continue
-        samples = samples if samples is not None else ops_model.action_samples(obj, action)
+        samples = samples if samples is not None else armature.action_samples(obj, action)
         if f in samples:
             shot["keyframes"].append(dict(samples[f]["pose"], frame=vf))
     shot["keyframes"].sort(key=lambda k: k["frame"])
@@ -618,7 +612,7 @@ def add_boundary_keyframes(obj, clip, shot, scene_range):
 def write_action(context, obj, clip, result, shot, replace_range):
     """Write per-frame poses into the armature's tracked Action (created, or the current tracked
     one with only `replace_range` (scene frames) replaced). Returns the action."""
-    from . import model as om
+    from ..blender import armature as om
 
     first, last = replace_range
     old = obj.animation_data.action if obj.animation_data else None
@@ -738,7 +732,7 @@ class REENACT_OT_track_actor(bpy.types.Operator):
         try:
             obj, clip, shot, rng = self._prepare(context)
         except Exception as exc:  # noqa: BLE001
-            return _report_errors(self, lambda: (_ for _ in ()).throw(exc))
+            return run_reported(self, lambda: (_ for _ in ()).throw(exc))
         from ..core import trackjob
 
         t0 = time.monotonic()
@@ -768,7 +762,7 @@ class REENACT_OT_track_actor(bpy.types.Operator):
         try:
             obj, clip, shot, rng = self._prepare(context)
         except Exception as exc:  # noqa: BLE001
-            return _report_errors(self, lambda: (_ for _ in ()).throw(exc))
+            return run_reported(self, lambda: (_ for _ in ()).throw(exc))
         self._obj_name, self._clip_name, self._shot, self._rng = obj.name, clip.name, shot, rng
         self._t0 = time.monotonic()
         self._run = _TrackRun(shot, (video_frame(clip, rng[0]), video_frame(clip, rng[1])), self.stop_after_frames)

@@ -16,9 +16,8 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty
 
-ACTIVE = {'FLOOR_CONTACT': (0.2, 0.95, 0.35, 1.0), 'FOOT_PLANT': (1.0, 0.75, 0.1, 1.0),
-          'PLANE': (0.3, 0.8, 1.0, 1.0), 'STRAIGHT_WALK': (0.35, 0.55, 1.0, 1.0),
-          'CONSTANT_SPEED': (0.9, 0.4, 1.0, 1.0)}
+from ..core import constraint_kinds
+
 INACTIVE = (0.55, 0.55, 0.55, 0.6)
 _handle = None
 draws = 0  # how many times the handler drew something (the GUI test reads it)
@@ -33,11 +32,11 @@ def _ring(centre, radius, n=20):
 def constraint_overlay(obj, frame):
     """[{"name", "kind", "active", "color", "lines": [(x, y, z), ...] (pairs), "point"}] for the
     enabled scene constraints of a robot-model armature at `frame` (its pose as it is now)."""
-    from ..ops import model as ops_model
+    from ..blender import armature
 
     try:
-        world = ops_model.segment_world(obj)
-    except (ops_model.RigError, KeyError, ValueError):
+        world = armature.segment_world(obj)
+    except (armature.RigError, KeyError, ValueError):
         return []
     out = []
     for c in obj.reenact.constraints:
@@ -46,25 +45,26 @@ def constraint_overlay(obj, frame):
         active = c.frame_start <= frame <= c.frame_end
         M = world[c.segment]
         scale = float(np.cbrt(abs(np.linalg.det(M[:3, :3])))) or 1.0
+        kind = constraint_kinds.by_enum(c.kind)
         item = {"name": c.name, "kind": c.kind, "active": active,
-                "color": ACTIVE.get(c.kind, INACTIVE) if active else INACTIVE, "lines": []}
-        if c.kind in ('FLOOR_CONTACT', 'FOOT_PLANT', 'PLANE'):
-            p = M[:3, :3] @ np.asarray(ops_model.contact_point(obj, c.segment)) + M[:3, 3]
+                "color": kind.colour if active else INACTIVE, "lines": []}
+        if kind.mark in ("ring", "pin"):
+            p = M[:3, :3] @ np.asarray(armature.contact_point(obj, c.segment)) + M[:3, 3]
             item["point"] = tuple(float(x) for x in p)
             item["lines"] += _ring(p, 0.06 * scale)
-            if c.kind == 'FOOT_PLANT':
+            if kind.mark == "pin":
                 item["lines"] += [tuple(p), tuple(p + np.array([0.0, 0.0, 0.12 * scale]))]
         else:
             head = M[:3, 3]
-            if c.kind == 'STRAIGHT_WALK' and c.target is not None:
+            if kind.target == "direction" and c.target is not None:
                 d = np.array(c.target.matrix_world)[:3, :3] @ np.array([0.0, 0.0, 1.0])
             else:
-                d = np.asarray(ops_model.walking_direction(obj), float)
+                d = np.asarray(armature.walking_direction(obj), float)
             d[2] = 0.0
             d = d / (np.linalg.norm(d) or 1.0)
             floor_pt = np.array([head[0], head[1], np.array(obj.matrix_world)[2, 3]])
             item["point"] = tuple(float(x) for x in floor_pt)
-            if c.kind == 'STRAIGHT_WALK':
+            if kind.mark == "line":
                 item["lines"] += [tuple(floor_pt - 1.5 * scale * d), tuple(floor_pt + 1.5 * scale * d)]
             else:
                 tip = floor_pt + 0.5 * scale * d
@@ -81,7 +81,7 @@ def _draw():
     scene = context.scene
     if scene is None or not getattr(scene, "reenact_show_constraints", False):
         return
-    from . import props
+    from ..blender import props
 
     obj = props.actor(context)
     if obj is None or not len(obj.reenact.constraints):

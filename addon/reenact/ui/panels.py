@@ -1,13 +1,15 @@
-"""Panels: a Reenact tab in the Clip Editor and 3D View sidebars, and menu entries (so F3 menu
-search finds every operator).
+"""Every panel of the add-on: a Reenact tab in the Clip Editor and 3D View sidebars (tracking,
+action library, schedule and placement, modify motion), the UI lists, and menu entries (so F3
+menu search finds every operator).
 
 The status panel says whether the native core is there; the tracking workflow follows in the
 artist's order (seed Fig. 5, DESIGN §1): Robot Model, Alignment, Scene Constraints, Track Actor.
-Panels only lay out properties and operators; the work is in ops_*/core."""
+Panels only lay out properties and operators; the work is in ops/, blender/ and core/."""
 import bpy
 
 from .. import native
-from . import props
+from ..blender import props
+from ..core import constraint_kinds
 
 
 class _ReenactPanelBase:
@@ -65,9 +67,7 @@ class REENACT_UL_constraints(bpy.types.UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
         row = layout.row(align=True)
         row.prop(item, "enabled", text="")
-        icon = {'FLOOR_CONTACT': 'SNAP_FACE', 'FOOT_PLANT': 'PINNED', 'STRAIGHT_WALK': 'FORWARD', 'CONSTANT_SPEED': 'DRIVER_DISTANCE',
-                'PLANE': 'MESH_PLANE'}[item.kind]
-        row.label(text=item.name, icon=icon)
+        row.label(text=item.name, icon=constraint_kinds.by_enum(item.kind).icon)
 
 
 class REENACT_UL_bone_map(bpy.types.UIList):
@@ -113,7 +113,8 @@ class _AlignPanel(_WorkflowPanel):
     bl_label = "Alignment"
 
     def draw(self, context):
-        from ..ops import model as ops_model, track as ops_track
+        from ..blender import armature
+        from ..ops import track as ops_track
 
         layout = self.layout
         clip = ops_track.context_clip(context)
@@ -139,7 +140,7 @@ class _AlignPanel(_WorkflowPanel):
         if clip is None:
             return
         frame = ops_track.video_frame(clip, context.scene.frame_current) - clip.frame_offset
-        names = ops_model.landmark_names(obj)
+        names = armature.landmark_names(obj)
         have = ops_track.joint_markers(clip, frame, names)
         missing = [n for n in names if n not in have]
         box = layout.box()
@@ -176,7 +177,7 @@ class _ConstraintPanel(_WorkflowPanel):
             row = col.row(align=True)
             row.prop(c, "frame_start")
             row.prop(c, "frame_end")
-            if c.kind not in ('CONSTANT_SPEED', 'FOOT_PLANT'):
+            if constraint_kinds.by_enum(c.kind).target:
                 col.prop(c, "target")
             col.prop(c, "weight")
 
@@ -289,7 +290,97 @@ def _add_entry(self, context):
 
 _MENUS = ("VIEW3D_MT_object", "VIEW3D_MT_pose", "CLIP_MT_clip")
 
-classes = (REENACT_PT_clip_status, REENACT_PT_view3d_status, REENACT_UL_keyframes, REENACT_UL_constraints,
+# -- the 3D View's library, schedule and modify panels (registered first: the sidebar keeps
+# them above the tracking panels, as before) ---------------------------------------------
+
+class REENACT_UL_library(bpy.types.UIList):
+    """Library actions; the filter matches names and tags."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
+        row = layout.row(align=True)
+        row.label(text=item.name, icon='ACTION')
+        row.label(text=item.tags)
+        row.label(text=item.frames)
+
+    def filter_items(self, context, data, propname):
+        items = getattr(data, propname)
+        needle = self.filter_name.lower()
+        flags = [self.bitflag_filter_item if not needle or needle in it.name.lower()
+                 or needle in it.tags.lower() else 0 for it in items]
+        order = bpy.types.UI_UL_list.sort_items_by_name(items, "name") if self.use_filter_sort_alpha else []
+        return flags, order
+
+
+class REENACT_PT_library(bpy.types.Panel):
+    bl_label = "Action Library"
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Reenact"
+
+    def draw(self, context):
+        layout = self.layout
+        state = context.scene.reenact_library
+        layout.prop(state, "path")
+        layout.operator("reenact.library_refresh", icon='FILE_REFRESH')
+        layout.template_list("REENACT_UL_library", "", state, "items", state, "index", rows=5)
+        row = layout.row(align=True)
+        op = row.operator("reenact.library_load", text="Append", icon='APPEND_BLEND')
+        op.link, op.assign = False, True
+        op = row.operator("reenact.library_load", text="Link", icon='LINK_BLEND')
+        op.link, op.assign = True, True
+        row.operator("reenact.library_rename", text="Rename", icon='SORTALPHA')
+        layout.operator("reenact.library_save", icon='EXPORT')
+        row = layout.row(align=True)
+        row.operator("reenact.import_bvh", text="Import BVH", icon='IMPORT')
+        row.operator("reenact.export_bvh", text="Export BVH", icon='EXPORT')
+        if 0 <= state.index < len(state.items) and state.items[state.index].source:
+            layout.label(text=f"Source: {state.items[state.index].source}", icon='FILE_MOVIE')
+
+
+class REENACT_PT_schedule(bpy.types.Panel):
+    bl_label = "Schedule & Placement"
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Reenact"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.active_object
+        if obj is not None and obj.type == 'ARMATURE':
+            layout.label(text=f"Character: {obj.name}", icon='ARMATURE_DATA')
+            if obj.get("reenact_schedule"):
+                layout.label(text=str(obj["reenact_schedule"]), icon='FILE_TEXT')
+        layout.operator("reenact.import_schedule", icon='NLA')
+        layout.operator("reenact.check_interference", icon='MOD_PHYSICS')
+        layout.prop(context.scene, "reenact_check_on_placement")
+        for line in list(context.scene.get("reenact_interference", []))[:8]:
+            layout.label(text=str(line), icon='ERROR')
+
+
+class REENACT_PT_modify(bpy.types.Panel):
+    bl_label = "Modify Motion"
+    bl_idname = "REENACT_PT_modify"
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Reenact"
+
+    def draw(self, context):
+        col = self.layout.column(align=True)
+        col.operator("reenact.add_warp_key", icon='KEY_HLT')
+        col.operator("reenact.warp_motion", icon='MOD_SIMPLEDEFORM')
+        col.operator("reenact.join_action", icon='ACTION_TWEAK')
+        col.operator("reenact.potential_field", icon='FORCE_CHARGE')
+        col.operator("reenact.fix_foot_contact", icon='CON_FLOOR')
+        o = context.active_object
+        if o is not None and o.animation_data and o.animation_data.action:
+            a = o.animation_data.action
+            self.layout.label(text=f"Action: {a.name}")
+            if a.get("reenact_modified_from"):
+                self.layout.label(text=f"from: {a['reenact_modified_from']}")
+
+
+classes = (REENACT_UL_library, REENACT_PT_library, REENACT_PT_schedule, REENACT_PT_modify,
+           REENACT_PT_clip_status, REENACT_PT_view3d_status, REENACT_UL_keyframes, REENACT_UL_constraints,
            REENACT_UL_bone_map, *_PANELS, REENACT_MT_tracking)
 
 

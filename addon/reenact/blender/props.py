@@ -8,15 +8,9 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
-CONSTRAINT_KINDS = [
-    ('FLOOR_CONTACT', "Floor Contact", "A foot stays on the floor plane over the frame range"),
-    ('FOOT_PLANT', "Foot Plant", "A planted foot stays put over the frame range (no sliding)"),
-    ('STRAIGHT_WALK', "Straight Walk", "The pelvis moves along one direction (no sideways drift)"),
-    ('CONSTANT_SPEED', "Constant Speed", "The pelvis keeps its velocity (zero acceleration)"),
-    ('PLANE', "Custom Plane", "A segment stays on a plane object (a table, a wall, a slope)"),
-]
-KIND_TO_SHOT = {'FLOOR_CONTACT': "floor_contact", 'FOOT_PLANT': "foot_plant", 'STRAIGHT_WALK': "straight_walk",
-                'CONSTANT_SPEED': "constant_speed", 'PLANE': "plane"}
+from ..core import constraint_kinds
+
+CONSTRAINT_KINDS = constraint_kinds.enum_items()  # the registry's (core/constraint_kinds.py)
 
 
 class REENACT_PG_bone_map(bpy.types.PropertyGroup):

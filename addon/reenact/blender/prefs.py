@@ -4,7 +4,7 @@ from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from .. import native
 
-ADDON_ID = __package__
+ADDON_ID = __package__.split(".")[0]  # the add-on's module name ("reenact")
 
 
 class REENACT_AP_preferences(bpy.types.AddonPreferences):
