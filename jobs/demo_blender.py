@@ -14,6 +14,7 @@ import bpy
 import numpy as np
 
 from jobs import blender_scene
+from reenact.blender import actions
 
 
 def _say(msg):
@@ -258,14 +259,14 @@ def ground_to_floor(context, obj, frames, heights, smooth=2, max_shift=0.3):
     act = obj.animation_data.action
     if "reenact_floor_z" not in obj:
         obj["reenact_floor_z"] = float(obj.location.z)  # the placement: the floor under the character
-    old = next((fc for fc in act.fcurves if fc.data_path == "location" and fc.array_index == 2), None)
+    old = actions.find_fcurve(act, "location", 2)
     z_old = np.array([old.evaluate(f) for f in frames]) if old else np.full(len(frames), obj["reenact_floor_z"])
     h = heights(frames)
     k = np.ones(2 * smooth + 1) / (2 * smooth + 1)
     shift = np.clip(-np.convolve(np.pad(h, smooth, mode="edge"), k, mode="valid"), -max_shift, max_shift)
     if old:
-        act.fcurves.remove(old)
-    fc = act.fcurves.new("location", index=2, action_group="Object Transforms")
+        actions.remove_fcurve(act, old)
+    fc = actions.new_fcurve(act, "location", 2, "Object Transforms")
     fc.keyframe_points.add(len(frames))
     fc.keyframe_points.foreach_set("co", np.column_stack([np.asarray(frames, float), z_old + shift]).ravel().tolist())
     for kp in fc.keyframe_points:

@@ -17,6 +17,7 @@ from ..core import bvh as B
 from ..core import quat as Q
 from ..core import skeleton_map as sm
 from ..core.errors import ReenactError
+from . import actions
 
 # Robot-model segment -> BVH joint name (a BVH joint is the segment that starts there).
 EXPORT_NAMES = {
@@ -96,7 +97,7 @@ def export_bvh(obj, action, path, fps=None):
 def _write_curves(action, bone, channel, frames, values):
     path = f'pose.bones["{bone}"].{channel}'
     for j in range(values.shape[1]):
-        fc = action.fcurves.new(path, index=j, action_group=bone)
+        fc = actions.new_fcurve(action, path, j, bone)
         fc.keyframe_points.add(len(frames))
         co = np.empty(2 * len(frames))
         co[0::2], co[1::2] = frames, values[:, j]

@@ -16,6 +16,7 @@ import numpy as np
 from ..core import posecurve, rig, solids
 from . import prefs
 from ..core.errors import ReenactError
+from . import actions
 
 SOLIDS_SUFFIX = " Solids"
 RESIDUAL_PROP = "reenact_residual"
@@ -201,9 +202,9 @@ def action_samples(obj, action):
     """{frame: {"pose", "residual"}} read back from a tracked Action (for sub-range re-tracks)."""
     rm = _rig_map(obj)
     root_bone = _root_bone(obj)
-    fc = {(c.data_path, c.array_index): c for c in action.fcurves}
+    fc = {(c.data_path, c.array_index): c for c in actions.fcurves(action)}
     frames = set()
-    for c in action.fcurves:
+    for c in actions.fcurves(action):
         frames.update(int(round(k.co[0])) for k in c.keyframe_points)
     out = {}
     for f in sorted(frames):
@@ -262,7 +263,7 @@ def action_from_samples(obj, samples, name):
 
 def _curves(action, path, group, frames, values):
     for i in range(values.shape[1]):
-        c = action.fcurves.new(path, index=i, action_group=group)
+        c = actions.new_fcurve(action, path, i, group)
         c.keyframe_points.add(len(frames))
         co = np.empty(2 * len(frames))
         co[0::2] = frames

@@ -16,6 +16,7 @@ import numpy as np
 from mathutils.bvhtree import BVHTree
 
 from ..core.interference import solid_spheres, transform_spheres
+from . import actions
 
 DEFAULT_RADIUS_FRACTION = 0.15
 
@@ -250,7 +251,7 @@ def _deforms(obj):
         if a is None:
             continue
         if a.drivers or len(a.nla_tracks) or (a.action and any(
-                not fc.data_path.startswith(("location", "rotation", "scale", "delta_")) for fc in a.action.fcurves)):
+                not fc.data_path.startswith(("location", "rotation", "scale", "delta_")) for fc in actions.fcurves(a.action))):
             return True
     # modifiers that change with time on their own (no curves): a wave, physics, geometry nodes
     return any(m.type not in ('SUBSURF', 'MIRROR', 'BEVEL', 'SOLIDIFY', 'ARRAY', 'TRIANGULATE',

@@ -26,6 +26,7 @@ from mathutils import Matrix, Quaternion, Vector
 from ..core import schedule as sch
 from ..core.timeline import fill_repeats, mirror_name
 from ..core.errors import ReenactError
+from . import actions as action_api  # (`actions` is a parameter name here)
 
 TRACK_PREFIX = "reenact "
 DERIVED_KEY = "reenact_schedule_line"   # on derived actions: "<object>:<line index>"
@@ -56,7 +57,7 @@ def _sample(action, bone_names, f0, f1):
     """{bone: {channel: [[v per frame] per index]}} for integer frames f0..f1 of the action."""
     out = {}
     frames = range(f0, f1 + 1)
-    for fc in action.fcurves:
+    for fc in action_api.fcurves(action):
         bone, channel = _bone_of(fc.data_path)
         if bone is None or bone not in bone_names:
             continue
@@ -173,7 +174,7 @@ def _write_action(name, frames, per_bone):
         for channel, comps in chans.items():
             path = f'pose.bones["{bone}"].{channel}'
             for j, values in enumerate(comps):
-                fc = act.fcurves.new(path, index=j, action_group=bone)
+                fc = action_api.new_fcurve(act, path, j, bone)
                 fc.keyframe_points.add(len(values))
                 co = [0.0] * (2 * len(values))
                 co[0::2] = frames
@@ -216,7 +217,7 @@ def build(obj, schedule, actions):
     bone_names = {b.name for b in arm.bones}
     lines = [_Line(ln, actions[ln.action]) for ln in schedule.lines]
     for pl in lines:
-        if not any(_bone_of(fc.data_path)[0] in bone_names for fc in pl.action.fcurves):
+        if not any(_bone_of(fc.data_path)[0] in bone_names for fc in action_api.fcurves(pl.action)):
             raise sch.ScheduleError(schedule.path, pl.line.line, pl.line.action_column,
                                     f"action '{pl.line.action}' animates no bone of "
                                     f"'{obj.name}' (made for another rig?)")
@@ -313,7 +314,7 @@ def build(obj, schedule, actions):
         ad.action = None
         # Derived actions key quaternions (an Euler source is converted when sampled).
         for act in created_actions:
-            for fc in act.fcurves:
+            for fc in action_api.fcurves(act):
                 bone, channel = _bone_of(fc.data_path)
                 pb = obj.pose.bones.get(bone)
                 if channel == "rotation_quaternion" and pb and pb.rotation_mode != 'QUATERNION':

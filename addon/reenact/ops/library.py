@@ -7,6 +7,7 @@ from bpy.props import BoolProperty, CollectionProperty, IntProperty, PointerProp
 
 from . import run_reported
 from ..core.library import LibraryError
+from ..blender import actions
 
 
 class REENACT_PG_library_item(bpy.types.PropertyGroup):
@@ -94,7 +95,7 @@ class REENACT_OT_library_load(_LibraryOp, bpy.types.Operator):
             obj = context.active_object
             if self.assign and obj is not None and obj.type == 'ARMATURE':
                 obj.animation_data_create()
-                obj.animation_data.action = act
+                actions.assign_action(obj, act)
             self.report({'INFO'}, f"{'Linked' if self.link else 'Appended'} '{act.name}' from {path}")
             return {'FINISHED'}
         return self.run(context, go)
@@ -226,7 +227,7 @@ class REENACT_OT_import_bvh(bpy.types.Operator):
             act = action_bvh.import_bvh(obj, bpy.path.abspath(self.filepath), self.name or None,
                                         bpy.path.abspath(self.mapping) if self.mapping else None)
             obj.animation_data_create()
-            obj.animation_data.action = act
+            actions.assign_action(obj, act)
             stored = ""
             if self.to_library:
                 meta = act["reenact"].to_dict()

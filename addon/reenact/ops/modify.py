@@ -14,6 +14,7 @@ from . import reported
 from ..core import quat
 from ..core.motion import Motion, Skeleton
 from ..core.errors import ReenactError
+from ..blender import actions
 
 # -- action <-> Motion --------------------------------------------------------------------------
 
@@ -56,7 +57,7 @@ def skeleton_from_armature(arm):
 
 
 def _curve(action, bone, prop, i):
-    return action.fcurves.find(f'pose.bones["{bone}"].{prop}', index=i)
+    return actions.find_fcurve(action, f'pose.bones["{bone}"].{prop}', i)
 
 
 def motion_from_action(arm, action, frame_start=None, frame_end=None):
@@ -104,9 +105,9 @@ def write_action(arm, source, motion, suffix):
 
     def put(name, prop, i, values):
         path = f'pose.bones["{name}"].{prop}'
-        fc = new.fcurves.find(path, index=i)
+        fc = actions.find_fcurve(new, path, i)
         if fc is None:
-            fc = new.fcurves.new(path, index=i, action_group=name)
+            fc = actions.new_fcurve(new, path, i, name)
         fc.keyframe_points.clear()
         fc.keyframe_points.add(len(frames))
         co = np.empty(2 * len(frames))
@@ -125,7 +126,7 @@ def write_action(arm, source, motion, suffix):
     new.use_fake_user = True
     if arm.animation_data is None:
         arm.animation_data_create()
-    arm.animation_data.action = new
+    actions.assign_action(arm, new)
     return new
 
 
@@ -229,11 +230,11 @@ class REENACT_OT_add_warp_key(bpy.types.Operator):
         for pb in arm.pose.bones:
             for i in range(4):
                 path = f'pose.bones["{pb.name}"].rotation_quaternion'
-                fc = edits.fcurves.find(path, index=i) or edits.fcurves.new(path, index=i, action_group=pb.name)
+                fc = actions.ensure_fcurve(edits, path, i, pb.name)
                 fc.keyframe_points.insert(f, pb.rotation_quaternion[i], options={'FAST'})
         for i in range(3):
             path = f'pose.bones["{root}"].location'
-            fc = edits.fcurves.find(path, index=i) or edits.fcurves.new(path, index=i, action_group=root)
+            fc = actions.ensure_fcurve(edits, path, i, root)
             fc.keyframe_points.insert(f, arm.pose.bones[root].location[i], options={'FAST'})
         self.report({'INFO'}, f"warp keyframe at frame {f} stored in '{name}'")
         return {'FINISHED'}
@@ -242,7 +243,7 @@ class REENACT_OT_add_warp_key(bpy.types.Operator):
 def _edits_from_action(arm, action, motion, edits_action, tol=1e-6):
     from ..core.warp import KeyEdit
 
-    frames = sorted({int(round(k.co[0])) for fc in edits_action.fcurves for k in fc.keyframe_points})
+    frames = sorted({int(round(k.co[0])) for fc in actions.fcurves(edits_action) for k in fc.keyframe_points})
     skel = motion.skeleton
     out = []
     for f in frames:

@@ -16,6 +16,7 @@ from ..blender import props
 from ..core import constraint_kinds, posecurve
 from ..core import shot as shotfmt
 from ..core.errors import ReenactError
+from ..blender import actions
 
 ACTION_PREFIX = "track"
 
@@ -635,7 +636,7 @@ def write_action(context, obj, clip, result, shot, replace_range):
     action["reenact"] = meta
     if obj.animation_data is None:
         obj.animation_data_create()
-    obj.animation_data.action = action
+    actions.assign_action(obj, action)
     obj.reenact.last_action = action.name
     return action
 
