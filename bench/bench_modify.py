@@ -7,6 +7,13 @@ import time
 import numpy as np
 
 from cli.common import ROOT, ReenactError
+from reenact.core import bvh
+from reenact.core.motion import from_bvh
+from reenact.core import quat
+from reenact.core.motion import heading, rotation_detail, translation_detail
+from reenact.core.warp import KeyEdit, warp
+from reenact.core.potential import Agent, bend_paths
+from reenact.core.foot_contact import detect_contacts, fix_foot_contact, inject_sliding, measures
 
 WALKS = (("bandai_dataset-1_walk_normal_001.bvh", "cm"), ("cmu_131_01.bvh", "cmu"))
 
@@ -20,9 +27,6 @@ def add_arguments(p):
 
 
 def _load(folder, name, unit):
-    from reenact.core import bvh
-    from reenact.core.motion import from_bvh
-
     path = os.path.join(folder, name)
     if not os.path.exists(path):
         print(f"  skip {name}: {path} absent")
@@ -31,10 +35,6 @@ def _load(folder, name, unit):
 
 
 def bench_warp(m):
-    from reenact.core import quat
-    from reenact.core.motion import heading, rotation_detail, translation_detail
-    from reenact.core.warp import KeyEdit, warp
-
     arm = m.skeleton.index("UpperArm_R") if "UpperArm_R" in m.skeleton.names else len(m.skeleton) - 1
     f1, f2 = int(m.n_frames * 0.3), int(m.n_frames * 0.55)
     goal = quat.mul(quat.from_axis_angle([1.0, 0.0, 0.0], 0.9), m.rotations[f1, arm])
@@ -60,8 +60,6 @@ def bench_warp(m):
 
 
 def bench_potential(m):
-    from reenact.core.potential import Agent, bend_paths
-
     a = m.root_translation[:, :2]
     mid = 0.5 * (a[0] + a[-1])
     b = 2 * mid - a + [0.05, 0.0]  # the same walk turned 180 degrees: head-on
@@ -88,8 +86,6 @@ def bench_potential(m):
 
 
 def bench_foot(m, speed_gain, wobble):
-    from reenact.core.foot_contact import detect_contacts, fix_foot_contact, inject_sliding, measures
-
     slid = inject_sliding(m, speed_gain=speed_gain, wobble=wobble)
     phases = detect_contacts(slid)
     b = measures(slid, phases)

@@ -4,6 +4,8 @@ import os
 import tempfile
 
 from cli.common import ROOT, ReenactError, log, run_blender
+from reenact.core import schedule as sch
+from reenact.core import scene_file as sf
 
 SCRIPT = os.path.join(ROOT, "jobs", "blender_scene.py")
 
@@ -21,8 +23,6 @@ def add_parser(sub):
 def check_inputs(scene_file):
     """Parse the scene file and its schedules in plain Python first: bad input fails in a
     fraction of a second, with file:line:column, before Blender starts."""
-    from reenact.core import schedule as sch
-    from reenact.core import scene_file as sf
 
     try:
         spec = sf.parse_file(scene_file)

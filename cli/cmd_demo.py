@@ -17,6 +17,9 @@ import os
 import time
 
 from cli.common import OUT_DIR, ROOT, ReenactError, Stopwatch, ensure_built, log, run_blender
+from demo import steps as D
+from cli.cmd_compose import run_scene_job
+from cli.cmd_render import encode_mp4
 
 QUICK = {"resolution": [320, 180], "samples": 4, "frame_step": 3}
 FULL = {"resolution": [640, 360], "samples": 6, "frame_step": 1}
@@ -57,10 +60,6 @@ def _action(poses, residuals, source, tags, description, **extra):
 
 
 def run(args):
-    from demo import steps as D
-    from cli.cmd_compose import run_scene_job
-    from cli.cmd_render import encode_mp4
-
     watch = Stopwatch()
     t_start = time.monotonic()
     ensure_built()

@@ -11,10 +11,14 @@ import json
 import os
 import sys
 import time
+import subprocess
 
 from reenact.core import fileio
 
 from cli.common import ROOT, ReenactError, blender_command, blender_env, ensure_built, log
+from reenact.core import shot as shotfmt
+from reenact import native
+from reenact.core import trackjob
 
 
 def add_parser(sub):
@@ -48,8 +52,6 @@ def run(args):
 # -- a shot described by files ------------------------------------------------------------------
 
 def _run_files(args):
-    from reenact.core import shot as shotfmt
-
     if not args.clip:
         raise ReenactError("--alignment needs --clip VIDEO")
     if not args.alignment:
@@ -59,8 +61,6 @@ def _run_files(args):
     if not os.path.isfile(clip_path):
         raise ReenactError(f"{args.clip}: clip file not found")
     ensure_built(quiet=True)
-    from reenact import native
-    from reenact.core import trackjob
 
     try:
         native.require()
@@ -142,14 +142,11 @@ def _run_blend(args):
     if not (magic.startswith(b"BLENDER") or magic[:2] == b"\x1f\x8b" or magic[:4] == b"\x28\xb5\x2f\xfd"):
         raise ReenactError(f"{args.shot}: not a readable .blend file (corrupt or another format)")
     if args.frame_range:
-        from reenact.core import shot as shotfmt
-
         try:
             shotfmt.parse_range(args.frame_range)
         except shotfmt.ShotError as exc:
             raise ReenactError(str(exc)) from None
     ensure_built(quiet=True)
-    import subprocess
 
     script = os.path.join(ROOT, "jobs", "blender_track.py")
     script_args = [path, "--range", args.frame_range or "", "--armature", args.armature or "",

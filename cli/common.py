@@ -4,6 +4,7 @@ import shutil
 import subprocess
 import sys
 import time
+import fcntl
 
 ROOT = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
 ADDON_DIR = os.path.join(ROOT, "addon", "reenact")
@@ -25,7 +26,6 @@ def log(msg):
 def ensure_built(quiet=False):
     """Configure once, then let CMake rebuild whatever is stale (a no-op when nothing is).
     Serialised by a lock file so two commands never build into the same tree at once."""
-    import fcntl
 
     os.makedirs(BUILD_DIR, exist_ok=True)
     with open(os.path.join(BUILD_DIR, ".build.lock"), "w") as lock:

@@ -17,6 +17,8 @@ import bpy
 import numpy as np
 
 from cli.common import ROOT
+from reenact.blender import armature
+from reenact.core import skeleton_map as SM
 
 FILM_SCRIPT = os.path.join(ROOT, "bench", "synthetic", "film.py")
 ZAE = "/usr/share/assimp/models/Collada/human.zae"
@@ -124,8 +126,6 @@ def build(arm, look):
     """The human body for the robot armature `arm`: fitted to its rest joints, skinned to its
     bones, dressed from `look` (top / trousers / skin / shoes / hair colours, `body_bulk` thickness
     across the bones). Returns the body object (parented to `arm`, Armature modifier)."""
-    from reenact.blender import armature
-    from reenact.core import skeleton_map as SM
 
     film = _film()
     src_body, src_eyes = _source_meshes()

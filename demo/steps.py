@@ -16,11 +16,21 @@ import json
 import math
 import os
 import time
+import tomllib
 
 import numpy as np
 
 from cli.common import ReenactError, log
 from reenact.core import fileio
+from reenact.core import shot as shotfmt
+from bench import bench_synthetic as bs
+from reenact.core import skeleton_map as SM
+from reenact.core import shot as shotfmt, trackjob as TJ, quat as Q
+from reenact.core import trackjob as TJ
+from reenact import native
+from reenact.core import quat as Q
+from reenact.core import skeleton_map as SM, trackjob as TJ
+from reenact.core import motion as M, quat as Q, trackjob as TJ, warp
 
 # the repository, also when the add-on is imported through Blender's scripts-folder symlink
 ROOT = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
@@ -58,8 +68,6 @@ def write_json(path, data):
 
 
 def read_json(path, what):
-    from reenact.core import shot as shotfmt
-
     try:
         return shotfmt.load_json(path, what)
     except shotfmt.ShotError as exc:
@@ -70,9 +78,6 @@ def read_json(path, what):
 
 def hit_clip(recipe_path):
     """Render (or reuse) the hit clip. Returns {clip, truth, fps, frames, camera, seconds}."""
-    from bench import bench_synthetic as bs
-    from reenact.core import skeleton_map as SM
-
     r = read_json(recipe_path, "hit clip recipe")
     bvh = os.path.normpath(os.path.join(os.path.dirname(recipe_path), r["bvh"]))
     if not os.path.exists(bvh):
@@ -100,7 +105,6 @@ def hit_clip(recipe_path):
 def hit_shot(info):
     """The hit clip as a shot: the film's camera, the filmed body's rest joints as the model,
     the true pose at every `keyframe_every`-th frame as the artist's keyframes (frame 1 = first)."""
-    from reenact.core import shot as shotfmt
 
     truth = read_json(info["truth"], "truth file")
     cam = truth["camera"]
@@ -128,7 +132,6 @@ def hit_shot(info):
 def walk_shot(align_path, constraints_path):
     """The vtest shot with its marker frames aligned into keyframes (facing the direction the
     markers move, then put on the floor along the camera ray) and the scene constraints."""
-    from reenact.core import shot as shotfmt, trackjob as TJ, quat as Q
 
     try:
         shot = shotfmt.load(align_path, constraints_path=constraints_path)
@@ -174,7 +177,6 @@ def on_floor(model, N, shot, frame, pose):
     """Slide a pose along the camera ray through its pelvis until its lowest foot point touches
     z = 0 (the floor): one view leaves the depth to the body's size in pixels, which a few
     pixels of marker error change by a few per cent; the floor fixes it."""
-    from reenact.core import trackjob as TJ
 
     p = TJ.to_native_pose(model, pose)
     names, P = N.joint_positions(model, p)
@@ -193,8 +195,6 @@ def on_floor(model, N, shot, frame, pose):
 # -- tracking (cached) ---------------------------------------------------------------------------
 
 def tracker_ready():
-    from reenact import native
-
     try:
         N = native.require()
     except Exception:  # noqa: BLE001 - absence reported by the caller
@@ -206,7 +206,6 @@ def native_track(shot, a, b, progress=None):
     """The shot through the one tracker path (core.trackjob.track: its crop, scene constraints
     and keyframes) over frames a..b; per-frame poses in the shot's 1-based frames.
     `progress(fraction, message)` as trackjob's."""
-    from reenact.core import trackjob as TJ
 
     model = TJ.native_model(shot["model"])
     res = TJ.track(shot, (a, b), progress=progress)
@@ -229,7 +228,6 @@ def plausible(shot, model, frames, a, b, fraction=0.12):
     """Drop tracked frames whose projected joints are, by median, farther than `fraction` of the
     actor's height in pixels from the keyframes' interpolation: a track that was lost (limbs
     flung away, body fallen over) between sound keyframes. Returns (kept frames, rejected)."""
-    from reenact.core import trackjob as TJ
 
     keys = {k["frame"] for k in shot["keyframes"]}
     interp = {fr["frame"]: fr for fr in interpolate(shot, a, b)}
@@ -255,7 +253,6 @@ def plausible(shot, model, frames, a, b, fraction=0.12):
 def fill_unsolved(frames, a, b):
     """Frames the tracker left unsolved (a diverged interval) slerped between the solved ones
     around them (keyframes are always solved), marked `solved: False`, residual NaN."""
-    from reenact.core import quat as Q
 
     have = {fr["frame"]: dict(fr, solved=True) for fr in frames}
     known = sorted(have)
@@ -326,7 +323,6 @@ def check_markers(shot, frames, check_path):
     tracker never saw (`vtest_walk.check.json`), against the model's projected joints. Returns
     {frame: {"tracked": px, "interpolated": px, "joints": n}} (mean distance over the joints)
     and the means, so tracking is judged against simply interpolating the keyframes."""
-    from reenact.core import trackjob as TJ
 
     check = read_json(check_path, "held-out markers")
     model = TJ.native_model(shot["model"])
@@ -369,8 +365,6 @@ def check_markers(shot, frames, check_path):
 
 def interpolate(shot, a, b):
     """Keyframe poses slerped in between (the baseline when no tracker is built)."""
-    from reenact.core import quat as Q
-
     ks = shot["keyframes"]
     segs = list(ks[0]["rotations"])
     frames = []
@@ -390,8 +384,6 @@ def interpolate(shot, a, b):
 
 def resample(frames, src_fps, dst_fps=SCENE_FPS):
     """Per-frame poses at another frame rate (slerp / lerp), first frame kept; returns a list."""
-    from reenact.core import quat as Q
-
     n = len(frames)
     segs = list(frames[0]["rotations"])
     R = np.array([[fr["rotations"][s] for s in segs] for fr in frames], float)
@@ -412,7 +404,6 @@ def resample(frames, src_fps, dst_fps=SCENE_FPS):
 def retarget(poses, src_rest_joints, src_height, dst_height):
     """Poses of one body onto the standard human of another height: the same world rotations of
     every segment (through the rest frames of both), the root scaled by the leg lengths."""
-    from reenact.core import skeleton_map as SM, trackjob as TJ
 
     N = TJ._n()
     dst_model = N.standard_human(float(dst_height))
@@ -448,7 +439,6 @@ def keyframed(spec_path, height):
     """Poses of a keyframe file (fall.keyframes.json: per key a frame, the root offset from the
     standing pelvis, rotations as rotation vectors in degrees in each segment's rest frame) on
     the standard human of `height`, splined by core.warp.motion_from_keyframes."""
-    from reenact.core import motion as M, quat as Q, trackjob as TJ, warp
 
     spec = read_json(spec_path, "keyframe file")
     N = TJ._n()
@@ -491,7 +481,6 @@ def tracking_figure(shot, result, markers, out_png, picks=None, held_out=None, c
     there are some (the held-out markers in yellow, with the model's error against them from
     `check`), above the per-frame residual curve (keyframes marked)."""
     import cv2
-    from reenact.core import trackjob as TJ
 
     N = TJ._n()
     model = TJ.native_model(shot["model"])
@@ -607,7 +596,6 @@ def read_looks(scene_dir):
     """The characters' looks from the scene folder's `looks.toml` ({character: look}): the robot
     solids' colour, bulk, roughness, noise and per-segment scale, and `body = "human"` with the
     human mesh's colours. They go into the demo's job, so a changed look re-renders the frames."""
-    import tomllib
 
     path = os.path.join(scene_dir, "looks.toml")
     if not os.path.exists(path):

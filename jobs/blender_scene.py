@@ -7,11 +7,13 @@ import json
 import os
 import sys
 import time
+import traceback
 
 import bpy
 
 from reenact.core import fileio
 from reenact.core.errors import ReenactError
+from reenact.blender import compose as comp
 
 
 def _say(msg):
@@ -49,8 +51,6 @@ def _png_complete(path):
 
 
 def compose(scene_path, out_blend):
-    from reenact.blender import compose as comp
-
     t0 = time.monotonic()
     summary = comp.compose_file(scene_path)
     save_atomic(out_blend)
@@ -60,8 +60,6 @@ def compose(scene_path, out_blend):
 
 
 def render(source, out_dir, a, b, samples, width, height):
-    from reenact.blender import compose as comp
-
     try:
         os.nice(10)  # two cores shared: renders yield to interactive work
     except OSError:
@@ -115,8 +113,6 @@ def run_and_report(job, result_path):
         result = job()
         result["ok"] = True
     except Exception as exc:  # noqa: BLE001 - reported as one line by the CLI
-        import traceback
-
         if os.environ.get("REENACT_DEBUG"):
             traceback.print_exc()
         result = {"ok": False, "error": str(exc).splitlines()[0] if str(exc) else type(exc).__name__}

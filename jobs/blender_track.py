@@ -6,6 +6,11 @@ import sys
 
 import bpy
 
+from jobs.blender_scene import save_atomic
+from reenact import native
+from reenact.blender import props
+from reenact.core import shot as shotfmt
+
 
 def fail(msg):
     print(f"reenact: error: {msg}", flush=True)
@@ -15,9 +20,6 @@ def fail(msg):
 def main(argv):
     opts = dict(zip(argv[1::2], argv[2::2]))
     path = argv[0]
-    from reenact import native
-    from reenact.blender import props
-    from reenact.core import shot as shotfmt
 
     if not native.available():
         fail(native.status())
@@ -52,8 +54,6 @@ def main(argv):
     if result != {'FINISHED'}:
         fail(f"{path}: Track Actor did not finish")
     if opts.get("--save", "1") == "1":
-        from jobs.blender_scene import save_atomic
-
         try:
             save_atomic(path)
         except RuntimeError as exc:

@@ -15,6 +15,15 @@ import numpy as np
 
 from jobs import blender_scene
 from reenact.blender import actions
+from reenact.blender import library
+from reenact.blender import armature
+from reenact.core import trackjob
+from demo import body as demo_body
+from reenact.ops import modify as ops_modify
+from reenact.core.motion import Motion
+from reenact.core import quat
+from mathutils import Vector
+from reenact.blender import compose, interference
 
 
 def _say(msg):
@@ -24,9 +33,6 @@ def _say(msg):
 def build_libraries(context, job):
     """One action library per character: the tracked and keyframed actions retargeted to its
     body, saved through reenact.library (fresh file each run: the inputs decide its content)."""
-    from reenact.blender import library
-    from reenact.blender import armature
-    from reenact.core import trackjob
 
     for name, ch in job["characters"].items():
         path = ch["library"]
@@ -76,7 +82,6 @@ def apply_look(obj, look):
     """The character's solids made bulkier/slimmer (kept as the collision solids, so the
     interference check uses them) in its own material (the rendered body unless `dress` gives it
     a human one)."""
-    from reenact.blender import armature
 
     desc = armature.model_description(obj)
     bulk = float(look.get("bulk", 1.0))
@@ -106,8 +111,6 @@ def dress(obj, look):
     after the motion work: every frame change would deform the mesh too (80x slower)."""
     if look.get("body", "solids") != "human":
         return None
-    from reenact.blender import armature
-    from demo import body as demo_body
 
     body = demo_body.build(obj, look)
     solids = bpy.data.objects.get(obj.name + armature.SOLIDS_SUFFIX)
@@ -136,8 +139,6 @@ def set_stage(scene, stage):
 def bake_timeline(context, obj, frames):
     """The character's NLA (its schedule) evaluated per frame into one action, made active with
     the schedule tracks muted: motion modification works on a whole timeline."""
-    from reenact.ops import modify as ops_modify
-    from reenact.core.motion import Motion
 
     scene = context.scene
     skel = ops_modify.skeleton_from_armature(obj)
@@ -162,8 +163,6 @@ def bake_timeline(context, obj, frames):
 def keep_ranges(obj, source, fixed, ranges, blend=4):
     """`fixed` with the frames in `ranges` taken back from `source` (a keyframed stretch the
     animator placed by hand, e.g. the fall), faded over `blend` frames at both ends."""
-    from reenact.ops import modify as ops_modify
-    from reenact.core import quat
 
     a = ops_modify.motion_from_action(obj, source)
     b = ops_modify.motion_from_action(obj, fixed)
@@ -211,7 +210,6 @@ def sole_heights(context, obj, frames):
     """Per frame, the height of the character's lowest sole point over its floor: points on the
     line under each foot bone at rest (heel under the ankle to the toe, on the floor, where the
     body mesh is fitted to stand), carried by the posed foot. Bones only: cheap."""
-    from mathutils import Vector
 
     scene = context.scene
     soles = {}
@@ -295,7 +293,6 @@ def run_job(job, job_path="<job>"):
     t = {}
     t0 = time.monotonic()
     context = bpy.context
-    from reenact.blender import compose, interference
 
     compose.clear_scene(context.scene)
     build_libraries(context, job)
@@ -384,7 +381,6 @@ def run_job(job, job_path="<job>"):
         _say(f"interference: {line}")
     t["interference"] = time.monotonic() - t0
     t0 = time.monotonic()
-    from reenact.blender import armature
 
     for name, obj in chars.items():
         body = dress(obj, looks[name])

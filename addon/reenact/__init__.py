@@ -9,6 +9,10 @@ bl_info = {
     "category": "Animation",
 }
 
+import importlib
+
+from . import native
+
 # core/ imports without bpy (pytest, the CLI); only register() needs Blender.
 try:
     import bpy  # noqa: F401
@@ -31,14 +35,10 @@ _MODULE_NAMES = (
 
 
 def _modules():
-    import importlib
-
     return [importlib.import_module(f".{name}", __name__) for name in _MODULE_NAMES]
 
 
 def register():
-    from . import native
-
     native.report_status_to_console()
     for module in _modules():
         for cls in getattr(module, "classes", ()):

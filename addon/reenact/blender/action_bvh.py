@@ -18,6 +18,7 @@ from ..core import quat as Q
 from ..core import skeleton_map as sm
 from ..core.errors import ReenactError
 from . import actions
+from ..blender import armature
 
 # Robot-model segment -> BVH joint name (a BVH joint is the segment that starts there).
 EXPORT_NAMES = {
@@ -152,8 +153,6 @@ def _direct(data):
 
 
 def _retarget(obj, data, action, frames, mapping_path):
-    from ..blender import armature
-
     try:
         desc = armature.model_description(obj)
     except armature.RigError as exc:

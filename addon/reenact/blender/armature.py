@@ -17,6 +17,7 @@ from ..core import posecurve, rig, solids
 from . import prefs
 from ..core.errors import ReenactError
 from . import actions
+from mathutils import Matrix
 
 SOLIDS_SUFFIX = " Solids"
 RESIDUAL_PROP = "reenact_residual"
@@ -385,8 +386,6 @@ def create_robot_armature(context, desc, name="Robot", location=(0, 0, 0)):
     obj.select_set(True)
     bpy.ops.object.mode_set(mode='EDIT')
     try:
-        from mathutils import Matrix
-
         ebs = []
         for s in desc["segments"]:
             eb = arm.edit_bones.new(s["name"])

@@ -12,6 +12,12 @@ import bpy
 from mathutils import Euler, Vector
 
 from ..core import scene_file as sf
+from . import nla as schedule_nla
+from ..core import schedule as sch
+from . import library
+from ..blender import armature
+from ..core import trackjob
+from . import interference
 
 
 def _log(msg):
@@ -30,7 +36,7 @@ def clear_scene(scene):
 def denoiser_available():
     """Debian's Blender is built without OpenImageDenoise (render fails with denoising on)."""
     try:
-        import _cycles
+        import _cycles  # Blender's own C module, inside Blender only
 
         return bool(getattr(_cycles, "with_openimagedenoise", False))
     except ImportError:
@@ -186,9 +192,6 @@ def _prop(scene, prop):
 
 def _character(context, scene, ch):
     if ch.rig == "robot":
-        from ..blender import armature
-        from ..core import trackjob
-
         obj = armature.create_robot_armature(context, trackjob.standard_model(ch.height), ch.name)
         obj.reenact.height = ch.height
     else:
@@ -220,8 +223,6 @@ def _character(context, scene, ch):
     obj.rotation_mode = 'XYZ'
     obj.rotation_euler = (0.0, 0.0, math.radians(ch.heading))
     if ch.rig == "robot":
-        from ..blender import armature
-
         # The solids mesh follows the armature through its modifier only (not parented): it is
         # rebuilt where the armature now stands (blender/armature.py, as Update Solids does).
         bpy.context.view_layer.update()
@@ -233,7 +234,6 @@ def compose(spec, context=None, check=True):
     """Build the scene described by `spec` (a SceneSpec) in the current file; returns a summary
     {characters: {name: strips}, interference: [str]}. Raises ValueError (ScheduleError,
     LibraryError ...) naming the file on bad input."""
-    from . import nla as schedule_nla
 
     context = context or bpy.context
     scene = context.scene
@@ -242,8 +242,6 @@ def compose(spec, context=None, check=True):
     clear_scene(scene)
     # Schedules are read and their actions checked against the libraries before anything is
     # built, so a bad line fails before the scene changes.
-    from ..core import schedule as sch
-    from . import library
 
     schedules = {}
     for ch in spec.characters:
@@ -272,8 +270,6 @@ def compose(spec, context=None, check=True):
             summary["characters"][ch.name] = 0
     scene.frame_set(spec.frame_start)
     if check and len(spec.characters) + len(spec.props) > 1:
-        from . import interference
-
         found = interference.check(scene)
         summary["interference"] = [r.describe() for r in found]
         scene["reenact_interference"] = summary["interference"]

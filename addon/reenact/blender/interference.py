@@ -17,6 +17,8 @@ from mathutils.bvhtree import BVHTree
 
 from ..core.interference import solid_spheres, transform_spheres
 from . import actions
+from .. import native
+from mathutils import Vector
 
 DEFAULT_RADIUS_FRACTION = 0.15
 
@@ -134,8 +136,6 @@ def _native_type(t):
 
 def _native_distance():
     """The native solid distance (swept spheres, exact closest points), or None without it."""
-    from .. import native
-
     if native.available() and hasattr(native.require(), "solid_distance"):
         return native.require().solid_distance
     return None
@@ -188,7 +188,6 @@ def _is_floor(obj):
 
 class _PropTree:
     """A prop's triangles in world space: nearest-surface distance and inside/outside."""
-
     def __init__(self, obj, depsgraph, matrix=None, evaluated=None):
         """`obj`'s mesh at `matrix` (default its own; an instance's world matrix for a mesh
         instanced by a collection), `evaluated` its evaluated object when already at hand."""
@@ -210,7 +209,6 @@ class _PropTree:
         """Ray parity along +Z (a closed mesh: an odd number of crossings means inside)."""
         if np.any(np.asarray(p) < self.lo) or np.any(np.asarray(p) > self.hi):
             return False
-        from mathutils import Vector
 
         origin, up, crossings = Vector(p), Vector((0.0, 0.0, 1.0)), 0
         for _ in range(256):

@@ -13,6 +13,7 @@ import bpy
 
 from ..core.library import (LibraryError, LibraryLock, check_writable, commit_temp, discard_temp,
                            next_version_name, temp_path_for)
+from . import prefs
 
 META_KEY = "reenact"            # action[META_KEY]: the metadata dict
 SOURCE_KEY = "reenact_library"  # set on actions loaded from a library: "path::name"
@@ -36,7 +37,6 @@ def resolve_path(path=None, context=None):
     `reenact_actions.blend` beside the current .blend (per project)."""
     if path:
         return os.path.abspath(bpy.path.abspath(path))
-    from . import prefs
 
     p = prefs.get(context)
     if p is not None and p.library_path:

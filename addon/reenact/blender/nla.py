@@ -27,6 +27,8 @@ from ..core import schedule as sch
 from ..core.timeline import fill_repeats, mirror_name
 from ..core.errors import ReenactError
 from . import actions as action_api  # (`actions` is a parameter name here)
+from . import library
+from mathutils import Euler
 
 TRACK_PREFIX = "reenact "
 DERIVED_KEY = "reenact_schedule_line"   # on derived actions: "<object>:<line index>"
@@ -75,7 +77,6 @@ def _sample(action, bone_names, f0, f1):
         if "_euler" in chans:
             eul = chans.pop("_euler")
             eul = [c if c is not None else [0.0] * n for c in eul]
-            from mathutils import Euler
             quats = [Euler((eul[0][i], eul[1][i], eul[2][i])).to_quaternion() for i in range(n)]
             chans.setdefault("rotation_quaternion", [[q[j] for q in quats] for j in range(4)])
         for channel, comps in chans.items():
@@ -155,7 +156,6 @@ def _interp_matrix(mats, t):
 
 class _Line:
     """One schedule line, prepared: its source action's samples and its derived root path."""
-
     def __init__(self, line, action):
         self.line = line
         self.action = action
@@ -191,8 +191,6 @@ def resolve_actions(schedule, library_path=None, link=False):
     one before anything is loaded."""
     names = schedule.action_names()
     if library_path:
-        from . import library
-
         have = set(library.library_names(library.resolve_path(library_path)))
         local = {a.name for a in bpy.data.actions if not a.get(DERIVED_KEY)}
         sch.check_actions(schedule, have | local)

@@ -8,6 +8,7 @@ the next version name (`walk` -> `walk.v2` -> `walk.v3`), never an overwrite.
 import errno
 import os
 import re
+import fcntl
 
 from . import fileio
 from .errors import ReenactError
@@ -64,8 +65,6 @@ class LibraryLock:
         self._fd = None
 
     def __enter__(self):
-        import fcntl
-
         try:
             self._fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
@@ -83,8 +82,6 @@ class LibraryLock:
         return self
 
     def __exit__(self, *exc):
-        import fcntl
-
         if self._fd is not None:
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)

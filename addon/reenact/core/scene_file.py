@@ -57,6 +57,7 @@ Errors are ValueErrors (`SceneFileError`) printed as `file:line:column: message`
 """
 from dataclasses import dataclass, field
 import json
+import tomllib
 import os
 import re
 
@@ -249,8 +250,6 @@ def parse_text(text, path="<scene>"):
         except json.JSONDecodeError as exc:
             raise SceneFileError(path, exc.lineno, exc.colno, f"invalid JSON: {exc.msg}") from None
     else:
-        import tomllib
-
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:

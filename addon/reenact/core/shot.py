@@ -61,6 +61,7 @@ import os
 from . import constraint_kinds
 from .errors import ReenactError
 from .fileio import atomic_write
+import numpy as np
 
 FORMAT_VERSION = 1
 CONSTRAINT_TYPES = constraint_kinds.NAMES  # the registry's kinds (core/constraint_kinds.py)
@@ -426,7 +427,6 @@ def focal_px(lens_mm, sensor_mm, sensor_fit, width, height):
 def opencv_from_blender_camera(world_from_camera, world_from_armature=None):
     """cam_from_world (4x4 lists) in OpenCV's convention (x right, y down, z forward) for a
     Blender camera (looking along its -Z, Y up), with the tracker's world = the armature's space."""
-    import numpy as np
 
     cv_from_blender = np.diag([1.0, -1.0, -1.0, 1.0])
     m = cv_from_blender @ np.linalg.inv(np.asarray(world_from_camera, float))

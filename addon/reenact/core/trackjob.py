@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import native
 from . import constraint_kinds
+from . import quat
 
 MIN_ALIGN_MARKERS = 6
 
@@ -193,7 +194,6 @@ def align(model_desc, camera, cam_from_world, markers, init_pose):
     for turn in range(6):
         p0 = start.copy()
         if turn:
-            from . import quat
 
             half = math.pi / 6 * turn  # half of turn x 60 degrees
             R0 = np.asarray(model.world_from_segment_rest(0))[:3, :3]

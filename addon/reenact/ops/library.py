@@ -8,6 +8,10 @@ from bpy.props import BoolProperty, CollectionProperty, IntProperty, PointerProp
 from . import run_reported
 from ..core.library import LibraryError
 from ..blender import actions
+from ..blender import library
+from ..blender import action_bvh
+from ..core.bvh import BvhError
+from ..blender import action_bvh, library
 
 
 class REENACT_PG_library_item(bpy.types.PropertyGroup):
@@ -30,14 +34,10 @@ class _NoLibrary:
 
 
 def _path(op, context):
-    from ..blender import library
-
     return library.resolve_path(op.library or context.scene.reenact_library.path or None, context)
 
 
 def _refresh(context, path):
-    from ..blender import library
-
     state = context.scene.reenact_library
     infos = library.list_actions(path) if os.path.exists(path) else []
     state.items.clear()
@@ -85,8 +85,6 @@ class REENACT_OT_library_load(_LibraryOp, bpy.types.Operator):
                          description="Make it the active action of the selected armature")
 
     def execute(self, context):
-        from ..blender import library
-
         def go(path):
             name = self.name or _selected(context)
             if not name:
@@ -111,8 +109,6 @@ class REENACT_OT_library_save(_LibraryOp, bpy.types.Operator):
     tags: StringProperty(name="Tags", description="Comma-separated asset tags")
 
     def execute(self, context):
-        from ..blender import library
-
         obj = context.active_object
         act = obj.animation_data.action if obj is not None and obj.animation_data else None
         if act is None:
@@ -145,8 +141,6 @@ class REENACT_OT_library_rename(_LibraryOp, bpy.types.Operator):
         return context.window_manager.invoke_props_dialog(self)
 
     def execute(self, context):
-        from ..blender import library
-
         def go(path):
             library.rename_action(path, self.name or _selected(context), self.new_name)
             _refresh(context, path)
@@ -176,9 +170,6 @@ class REENACT_OT_export_bvh(bpy.types.Operator):
         return {'RUNNING_MODAL'}
 
     def execute(self, context):
-        from ..blender import action_bvh
-        from ..core.bvh import BvhError
-
         obj = context.active_object
         act = bpy.data.actions.get(self.action) if self.action else (
             obj.animation_data.action if obj is not None and obj.animation_data else None)
@@ -216,9 +207,6 @@ class REENACT_OT_import_bvh(bpy.types.Operator):
         return {'RUNNING_MODAL'}
 
     def execute(self, context):
-        from ..blender import action_bvh, library
-        from ..core.bvh import BvhError
-
         obj = context.active_object
         if obj is None or obj.type != 'ARMATURE':
             self.report({'ERROR'}, "Import BVH: select an armature (a character) first")

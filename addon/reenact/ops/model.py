@@ -9,6 +9,7 @@ from ..blender import props
 from ..core import rig
 from ..blender.armature import (RigError, _copy_settings_from_prefs, _set_solid_props, _store_desc,
                                 build_solids_mesh, create_robot_armature, joints_from_rig)
+from ..core import trackjob
 
 class REENACT_OT_add_robot_model(bpy.types.Operator):
     """Add the robot model: an armature whose bones are the body segments, with the solids as a
@@ -32,8 +33,6 @@ class REENACT_OT_add_robot_model(bpy.types.Operator):
         return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
-        from ..core import trackjob
-
         if context.object is not None and context.object.mode != 'OBJECT':
             bpy.ops.object.mode_set(mode='OBJECT')
         measurements = {k: getattr(self, k) for k in ("shoulder_width", "hip_width", "leg_length", "arm_length")
@@ -84,8 +83,6 @@ class REENACT_OT_map_rig(bpy.types.Operator):
         return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
-        from ..core import trackjob
-
         obj = context.active_object
         if obj is None or obj.type != 'ARMATURE':
             raise RigError("select an armature to map")

@@ -15,6 +15,17 @@ from ..core import quat
 from ..core.motion import Motion, Skeleton
 from ..core.errors import ReenactError
 from ..blender import actions
+from ..core.warp import KeyEdit
+from ..core.foot_contact import ContactPhase
+from ..core.motion import find_legs
+from ..blender import armature
+from ..core.warp import warp
+from ..core.warp import transition
+from ..core.potential import Agent, Prop, apply_path, bend_paths
+from ..core.warp import align_to
+from ..core.foot_contact import detect_contacts, fix_foot_contact, measures
+from ..blender import nla as schedule_nla
+from ..core.motion import heading
 
 # -- action <-> Motion --------------------------------------------------------------------------
 
@@ -136,7 +147,6 @@ def _active_armature(context):
         raise ModifyError("select the character's armature first")
     if arm.animation_data is None or arm.animation_data.action is None:
         # a character played by its schedule's NLA strips: bake them into one action first
-        from ..blender import nla as schedule_nla
 
         if arm.animation_data is not None and any(
                 t.name.startswith(schedule_nla.TRACK_PREFIX) for t in arm.animation_data.nla_tracks):
@@ -241,8 +251,6 @@ class REENACT_OT_add_warp_key(bpy.types.Operator):
 
 
 def _edits_from_action(arm, action, motion, edits_action, tol=1e-6):
-    from ..core.warp import KeyEdit
-
     frames = sorted({int(round(k.co[0])) for fc in actions.fcurves(edits_action) for k in fc.keyframe_points})
     skel = motion.skeleton
     out = []
@@ -284,8 +292,6 @@ class REENACT_OT_warp_motion(_Modify, bpy.types.Operator):
                              description="A heading change also turns the direction of travel after it")
 
     def modify(self, context):
-        from ..core.warp import warp
-
         arm, action = _active_armature(context)
         edits_action = _edits_of(action)
         action = _warp_source(action)  # re-running on our own result: start again from the original
@@ -311,8 +317,6 @@ class REENACT_OT_join_action(_Modify, bpy.types.Operator):
     blend: IntProperty(name="Blend Frames", default=10, min=1)
 
     def modify(self, context):
-        from ..core.warp import transition
-
         arm, first_action = _active_armature(context)
         second_action = bpy.data.actions.get(self.action)
         if second_action is None:
@@ -364,9 +368,6 @@ class REENACT_OT_potential_field(_Modify, bpy.types.Operator):
                                description="Radius of every selected non-armature object (a prop)")
 
     def modify(self, context):
-        from ..core.potential import Agent, Prop, apply_path, bend_paths
-        from ..core.warp import align_to
-
         arm, action = _active_armature(context)
         full = motion_from_action(arm, action)
         a = self.frame_start or full.frame_start
@@ -405,7 +406,6 @@ class REENACT_OT_potential_field(_Modify, bpy.types.Operator):
         pieces_root = [full.root_translation[:i0], seg.root_translation]
         if i1 + 1 < full.n_frames:
             tail = full.copy(root_translation=full.root_translation[i1:], rotations=full.rotations[i1:])
-            from ..core.motion import heading
             turn = heading(seg)[-1] - heading(part)[-1]
             tail = align_to(tail, 0, seg.root_translation[-1], heading(tail)[0] + turn)
             pieces_rot.append(tail.rotations[1:])
@@ -422,8 +422,6 @@ class REENACT_OT_potential_field(_Modify, bpy.types.Operator):
 def _constraint_phases(arm, motion):
     """Contact phases from the actor's enabled Floor Contact scene constraints (ops_track /
     props: segment -> bone through the bone map, scene frame range); (phases, None)."""
-    from ..core.foot_contact import ContactPhase
-    from ..core.motion import find_legs
 
     actor = getattr(arm, "reenact", None)
     if actor is None or not len(getattr(actor, "constraints", ())):
@@ -452,8 +450,6 @@ def sole_offset(arm, motion):
     stands over its sole at rest, in armature space: Move to Floor puts the soles on the floor,
     not the joints. A robot model (or a rig mapped to one) has foot solids to tell; another rig
     is taken to have its toe joints on the sole (0)."""
-    from ..blender import armature
-    from ..core.motion import find_legs
 
     try:
         desc = armature.model_description(arm)
@@ -494,8 +490,6 @@ class REENACT_OT_fix_foot_contact(_Modify, bpy.types.Operator):
                     "when tracking) where it has any; else detect them from foot height and speed")
 
     def modify(self, context):
-        from ..core.foot_contact import detect_contacts, fix_foot_contact, measures
-
         arm, action = _active_armature(context)
         if action.get("reenact_modified_from") and action.name.endswith(".feet"):
             action = bpy.data.actions.get(action["reenact_modified_from"], action)

@@ -1,10 +1,15 @@
 """Blender side of schedules and scene placement: import a schedule as NLA strips, check
 interference (thin: the work is in blender/nla.py, blender/interference.py and core/)."""
+import os
+
 import bpy
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
 from ..core.library import LibraryError
 from ..core.schedule import ScheduleError
+from ..blender import library
+from ..blender import interference
+from ..blender import nla as schedule_nla
 
 
 class REENACT_OT_import_schedule(bpy.types.Operator):
@@ -32,8 +37,6 @@ class REENACT_OT_import_schedule(bpy.types.Operator):
         return {'RUNNING_MODAL'}
 
     def execute(self, context):
-        from ..blender import nla as schedule_nla
-
         obj = bpy.data.objects.get(self.character) if self.character else context.active_object
         if obj is None or obj.type != 'ARMATURE':
             self.report({'ERROR'}, "Import Schedule: select a character (an armature) first")
@@ -55,10 +58,6 @@ class REENACT_OT_import_schedule(bpy.types.Operator):
 
 
 def _default_library(context):
-    import os
-
-    from ..blender import library
-
     try:
         path = library.resolve_path(None, context)
     except LibraryError:
@@ -84,8 +83,6 @@ class REENACT_OT_check_interference(bpy.types.Operator):
                     "an arm through the chest after a motion edit")
 
     def execute(self, context):
-        from ..blender import interference
-
         scene = context.scene
         a = scene.frame_start if self.frame_start < 0 else self.frame_start
         b = scene.frame_end if self.frame_end < 0 else self.frame_end
@@ -115,8 +112,6 @@ _pending = {"scene": None, "running": False}
 
 
 def _placement_check():
-    from ..blender import interference
-
     scene = _pending["scene"]
     _pending["scene"] = None
     try:

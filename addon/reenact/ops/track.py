@@ -4,6 +4,7 @@ by core.trackjob, the code `./reenact track --clip` runs too."""
 import json
 import math
 import threading
+import os
 import time
 
 import bpy
@@ -17,6 +18,10 @@ from ..core import constraint_kinds, posecurve
 from ..core import shot as shotfmt
 from ..core.errors import ReenactError
 from ..blender import actions
+from mathutils import Vector
+from ..core import trackjob
+from ..blender import armature as om
+from ..blender import library
 
 ACTION_PREFIX = "track"
 
@@ -230,7 +235,6 @@ class REENACT_OT_setup_from_clip(bpy.types.Operator):
 
     def _run(self, context):
         if self.filepath:
-            import os
 
             path = bpy.path.abspath(self.filepath)
             if not os.path.isfile(path):
@@ -376,8 +380,6 @@ class REENACT_OT_align_from_markers(bpy.types.Operator):
         return run_reported(self, lambda: self._run(context))
 
     def _run(self, context):
-        from ..core import trackjob
-
         obj = _need_actor(context)
         clip = context_clip(context)
         if clip is None:
@@ -434,8 +436,6 @@ def _plane_object(scene, name, location=(0, 0, 0), size=6.0):
 
 
 def _direction_empty(scene, name, location, direction):
-    from mathutils import Vector
-
     obj = bpy.data.objects.new(name, None)
     obj.empty_display_type = 'SINGLE_ARROW'
     obj.empty_display_size = 0.8
@@ -563,8 +563,6 @@ def constraints_for_shot(obj, clip):
 
 def shot_from_scene(context, obj, frame_range=None):
     """The shot dict (core.shot format, video frame numbers) for an armature in this scene."""
-    from ..core import trackjob
-
     clip = obj.reenact.clip or context.scene.active_clip
     if clip is None:
         raise UserError(f"armature '{obj.name}' has no clip: run Set Up from Clip")
@@ -613,7 +611,6 @@ def add_boundary_keyframes(obj, clip, shot, scene_range):
 def write_action(context, obj, clip, result, shot, replace_range):
     """Write per-frame poses into the armature's tracked Action (created, or the current tracked
     one with only `replace_range` (scene frames) replaced). Returns the action."""
-    from ..blender import armature as om
 
     first, last = replace_range
     old = obj.animation_data.action if obj.animation_data else None
@@ -644,10 +641,6 @@ def write_action(context, obj, clip, result, shot, replace_range):
 def save_to_library(context, action, meta):
     """Save to the action library; returns (stored name, error message or None)."""
     try:
-        from ..blender import library
-    except ImportError:
-        return None, "the action library is not available in this build"
-    try:
         return library.save_action(action, metadata=meta, tags=("tracked",)), None
     except Exception as exc:  # noqa: BLE001 - any library failure must not lose the tracked action
         return None, str(exc).splitlines()[0]
@@ -657,7 +650,6 @@ def save_to_library(context, action, meta):
 
 class _TrackRun:
     """The tracker on a worker thread; the modal operator polls it from a timer."""
-
     def __init__(self, shot, video_range, stop_after=0):
         self.shot = shot
         self.stop_after = stop_after
@@ -678,8 +670,6 @@ class _TrackRun:
         return not self.cancel.is_set()
 
     def _work(self):
-        from ..core import trackjob
-
         try:
             self.result = trackjob.track(self.shot, self.range, progress=self._progress,
                                          stop_after=self.stop_after)
@@ -734,7 +724,6 @@ class REENACT_OT_track_actor(bpy.types.Operator):
             obj, clip, shot, rng = self._prepare(context)
         except Exception as exc:  # noqa: BLE001
             return run_reported(self, lambda: (_ for _ in ()).throw(exc))
-        from ..core import trackjob
 
         t0 = time.monotonic()
         last_print = [0.0]
@@ -833,7 +822,6 @@ class REENACT_OT_track_actor(bpy.types.Operator):
             meta = dict(action["reenact"].to_dict()) if hasattr(action["reenact"], "to_dict") else {}
             if self.library_path:
                 try:
-                    from ..blender import library
 
                     stored = library.save_action(action, library_path=bpy.path.abspath(self.library_path),
                                                  metadata=meta, tags=("tracked",))

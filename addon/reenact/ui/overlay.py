@@ -17,6 +17,8 @@ import numpy as np
 from bpy.props import BoolProperty
 
 from ..core import constraint_kinds
+from ..blender import armature
+from ..blender import props
 
 INACTIVE = (0.55, 0.55, 0.55, 0.6)
 _handle = None
@@ -32,7 +34,6 @@ def _ring(centre, radius, n=20):
 def constraint_overlay(obj, frame):
     """[{"name", "kind", "active", "color", "lines": [(x, y, z), ...] (pairs), "point"}] for the
     enabled scene constraints of a robot-model armature at `frame` (its pose as it is now)."""
-    from ..blender import armature
 
     try:
         world = armature.segment_world(obj)
@@ -81,7 +82,6 @@ def _draw():
     scene = context.scene
     if scene is None or not getattr(scene, "reenact_show_constraints", False):
         return
-    from ..blender import props
 
     obj = props.actor(context)
     if obj is None or not len(obj.reenact.constraints):
@@ -92,6 +92,7 @@ def _draw():
         return
     if not items:
         return
+    # drawing only: gpu needs a display, and the add-on also loads in `blender -b`
     import gpu
     from gpu_extras.batch import batch_for_shader
 

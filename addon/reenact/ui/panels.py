@@ -10,6 +10,8 @@ import bpy
 from .. import native
 from ..blender import props
 from ..core import constraint_kinds
+from ..blender import armature
+from ..ops import track as ops_track
 
 
 class _ReenactPanelBase:
@@ -113,9 +115,6 @@ class _AlignPanel(_WorkflowPanel):
     bl_label = "Alignment"
 
     def draw(self, context):
-        from ..blender import armature
-        from ..ops import track as ops_track
-
         layout = self.layout
         clip = ops_track.context_clip(context)
         layout.operator("reenact.setup_from_clip", icon='CAMERA_DATA')
@@ -295,7 +294,6 @@ _MENUS = ("VIEW3D_MT_object", "VIEW3D_MT_pose", "CLIP_MT_clip")
 
 class REENACT_UL_library(bpy.types.UIList):
     """Library actions; the filter matches names and tags."""
-
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
         row = layout.row(align=True)
         row.label(text=item.name, icon='ACTION')
