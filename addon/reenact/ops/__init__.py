@@ -29,8 +29,14 @@ def run_reported(op, fn):
 
 
 def reported(method):
-    """Decorator for an operator's execute/invoke: run_reported around it."""
-    @functools.wraps(method)
-    def run(self, *args):
-        return run_reported(self, lambda: method(self, *args))
+    """Decorator for an operator's execute(self, context) or invoke(self, context, event):
+    run_reported around it. (Blender checks the argument count, so the wrapper keeps it.)"""
+    if method.__code__.co_argcount == 3:
+        @functools.wraps(method)
+        def run(self, context, event):
+            return run_reported(self, lambda: method(self, context, event))
+    else:
+        @functools.wraps(method)
+        def run(self, context):
+            return run_reported(self, lambda: method(self, context))
     return run
