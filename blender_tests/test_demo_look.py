@@ -1,4 +1,4 @@
-"""The demo's human body (cli/demo_body.py through demo_blender.dress): the MakeHuman base mesh
+"""The demo's human body (demo/body.py through jobs/demo_blender.dress): the MakeHuman base mesh
 fitted to a 1.65 m robot rig and skinned to its bones follows the bones when the rig moves, stands
 on the floor at rest, and leaves the solids as the (render-hidden) collision solids."""
 import os

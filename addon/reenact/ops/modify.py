@@ -420,7 +420,7 @@ class REENACT_OT_potential_field(_Modify, bpy.types.Operator):
 # -- foot contact --------------------------------------------------------------------------------
 
 def _constraint_phases(arm, motion):
-    """Contact phases from the actor's enabled Floor Contact scene constraints (ops_track /
+    """Contact phases from the actor's enabled Floor Contact scene constraints (ops/track.py /
     props: segment -> bone through the bone map, scene frame range); (phases, None)."""
 
     actor = getattr(arm, "reenact", None)
