@@ -365,8 +365,9 @@ def test_disk_full_keeps_previous_file(tmp_path, writer):
             shot["markers"] = [{{"frame": i, "joints": {{"head": [1.0, 2.0]}}}} for i in range(1, 20000)]
             try:
                 S.save({str(target)!r}, shot)
-            except OSError as exc:
-                print("refused:", exc.strerror)
+            except S.ShotError as exc:  # one line naming the file (core.fileio), not an OSError
+                assert str(exc).startswith({str(target)!r}), str(exc)
+                print("refused:", str(exc).split("(")[1].split(")")[0])
         """
     proc = _child_with_file_limit(code, 4096)
     assert proc.returncode == 0, proc.stderr
