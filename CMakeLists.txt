@@ -35,6 +35,12 @@ if(REENACT_BUILD_TESTS)
   # Test names are Suite.case; suites are named by area (jacobian, kinematics, visibility, ...)
   # so `ctest -R jacobian` selects an area.
   gtest_discover_tests(reenact_tests DISCOVERY_TIMEOUT 60)
+  # The native layers point one way (the order is in native/tools/check_layers.py); the second
+  # test shows the check fails on an upward include.
+  find_program(REENACT_PYTHON3 NAMES python3 REQUIRED)
+  add_test(NAME layers.no_upward_include COMMAND ${REENACT_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/native/tools/check_layers.py)
+  add_test(NAME layers.selftest_catches_upward_include
+           COMMAND ${REENACT_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/native/tools/check_layers.py --selftest)
   # visibility tests compare projection with cv::projectPoints (calib3d; tests only).
   find_package(OpenCV REQUIRED COMPONENTS calib3d)
   target_link_libraries(reenact_tests PRIVATE opencv_calib3d)

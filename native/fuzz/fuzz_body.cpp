@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "reenact/body.hpp"
+#include "reenact/kinematics.hpp"
 #include "reenact/camera.hpp"
 #include "reenact/collision.hpp"
 #include "reenact/visibility.hpp"

@@ -1,6 +1,7 @@
 // Pinhole camera (seed eq. 1-2) and the spatio-temporal gradient rows of eq. 5/8.
 #include "reenact/camera.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -15,6 +16,16 @@ void Camera::validate() const {
   if (!R.allFinite() || !cam_from_world.translation().allFinite() ||
       (R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 || R.determinant() < 0.0)
     throw std::invalid_argument("camera: cam_from_world must be a rigid transform (rotation + translation)");
+}
+
+Camera level_camera(const Camera& camera, double scale) {
+  Camera c = camera;
+  c.f *= scale;
+  c.cx *= scale;
+  c.cy *= scale;
+  c.width = std::max(1, int(std::lround(camera.width * scale)));
+  c.height = std::max(1, int(std::lround(camera.height * scale)));
+  return c;
 }
 
 Eigen::Vector2d Camera::project(const Vec3& p_world) const {

@@ -391,4 +391,69 @@ void visible_points(const Model& model, const Data& data, const Camera& camera,
   }
 }
 
+// ---------------------------------------------------------------------------------------------
+// The tracker's sample points
+
+PointSampler::PointSampler(const Model& model, const SamplerSettings& settings) : s_(settings), raster_(model, 16) {
+  options_.drop_silhouette = true;
+  options_.grazing_cos = settings.min_facing;
+}
+
+const std::vector<VisiblePoint>& PointSampler::sample(const Model& model, const Data& data, const Camera& camera) {
+  sample_surface(model, data, camera, s_.points_per_pixel, samples_);
+  // The z-buffer at a reduced resolution is enough to decide occlusion and costs its pixel area.
+  const double scale = std::min(1.0, double(s_.raster_width) / std::max(camera.width, 1));
+  const Camera small = level_camera(camera, scale);
+  small_ = small;
+  raster_.render(model, data, small);
+  // A slanted surface's depth changes across one z-buffer pixel: the tolerance grows with it.
+  const double z_body = (small.cam_from_world * data.world_from_segment[0].translation()).z();
+  options_.depth_tolerance = 0.01 + 2.0 * std::max(z_body, 0.1) / small.f;
+  options_.silhouette_margin = 1;
+  visible_points(model, data, small, samples_, raster_, options_, all_);
+  const std::size_t m = all_.size();
+  const std::size_t want = s_.max_points > 0 ? std::min<std::size_t>(m, s_.max_points) : m;
+  out_.clear();
+  out_.reserve(want);
+  for (std::size_t j = 0; j < want; ++j) out_.push_back(all_[(j * m) / want]);
+  return out_;
+}
+
+const std::vector<VisiblePoint>& PointSampler::contour(const Model& model, const Data& data, const Camera& camera,
+                                                       int max_points) {
+  const double scale = std::min(1.0, double(s_.raster_width) / std::max(camera.width, 1));
+  const Camera small = level_camera(camera, scale);
+  small_ = small;
+  raster_.render(model, data, small);
+  all_.clear();
+  const int W = raster_.width(), H = raster_.height();
+  // outside the z-buffer is not background: a body cut by the frame edge has no outline there
+  auto background = [&](int x, int y) { return x >= 0 && y >= 0 && x < W && y < H && raster_.label_at(x, y) < 0; };
+  for (int y = raster_.y0; y < raster_.y1; ++y)
+    for (int x = raster_.x0; x < raster_.x1; ++x) {
+      if (raster_.label_at(x, y) < 0) continue;
+      if (!background(x - 1, y) && !background(x + 1, y) && !background(x, y - 1) && !background(x, y + 1)) continue;
+      VisiblePoint v;
+      double z;
+      if (!raster_.surface_at(data, small, x, y, v.segment, v.p_segment, z)) continue;
+      v.p_world = data.world_from_segment[v.segment] * v.p_segment;
+      v.depth = z;
+      all_.push_back(v);
+    }
+  const std::size_t m = all_.size();
+  const std::size_t want = max_points > 0 ? std::min<std::size_t>(m, std::size_t(max_points)) : m;
+  contour_.clear();
+  for (std::size_t j = 0; j < want; ++j) contour_.push_back(all_[(j * m) / want]);
+  return contour_;
+}
+
+bool PointSampler::seen(const Vec3& p_world, int segment) const {
+  const Vec3 pc = small_.cam_from_world * p_world;
+  if (pc.z() <= 1e-3) return false;
+  const int x = int(std::lround(small_.f * pc.x() / pc.z() + small_.cx));
+  const int y = int(std::lround(small_.f * pc.y() / pc.z() + small_.cy));
+  if (x < 0 || y < 0 || x >= raster_.width() || y >= raster_.height()) return false;
+  return raster_.label_at(x, y) == segment && pc.z() <= raster_.depth_at(x, y) + options_.depth_tolerance;
+}
+
 }  // namespace reenact

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "reenact/body.hpp"
+#include "reenact/kinematics.hpp"
 #include "reenact/camera.hpp"
 
 using namespace reenact;

@@ -1,6 +1,7 @@
 // Keyframe constraint (seed §3.1): both modes land on the keyframes; the full interval solve
 // reduces the drift of forward tracking.
-#include "reenact/keyframe.hpp"
+#include "reenact/interval.hpp"
+#include "reenact/track.hpp"
 
 #include <gtest/gtest.h>
 

@@ -3,6 +3,7 @@
 #include <random>
 
 #include "reenact/body.hpp"
+#include "reenact/kinematics.hpp"
 
 using namespace reenact;
 

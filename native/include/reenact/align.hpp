@@ -4,7 +4,7 @@
 // toward the start resolves the depth ambiguity of a single view.
 #pragma once
 
-#include "reenact/body.hpp"
+#include "reenact/kinematics.hpp"
 #include "reenact/camera.hpp"
 
 #include <string>

@@ -1,4 +1,6 @@
-// The robot model of seed §2.1: a tree of rigid segments, each with a joint frame and a solid.
+// The robot model of seed §2.1 (layer "model"): a tree of rigid segments, each with a joint frame
+// and a solid, its landmarks, a Pose, and the standard human. Evaluating it (forward kinematics,
+// Jacobians, the pose manifold) is kinematics.hpp, one layer up.
 //
 // Conventions (shared with the add-on; see README "Design"):
 //  - World: right-handed, Z up, metres. The standard human stands at the origin facing -Y
@@ -86,12 +88,6 @@ struct Pose {
   static Pose rest(const Model& model);
 };
 
-struct Data {
-  explicit Data(const Model& model);
-  std::vector<Isometry3> world_from_segment;  // after forward_kinematics
-  MatX J;                                     // scratch 3 x nv
-};
-
 // Named rest positions of the standard human's joints (world, metres) from which a model is
 // built: pelvis, abdomen, chest, neck, head, head_top, {left,right}_{shoulder,elbow,wrist,
 // hand_tip,hip,knee,ankle,toe}. Missing names get the standard human's positions fitted
@@ -110,36 +106,11 @@ struct HumanJoints {
 // down -Z_world for the foot); X = Y x Z. So at rest the torso and legs have X = +X_world
 // (Blender's roll 0) and elbows/knees are hinges about +X with flexion positive.
 // The standard human's left side (.L) is at +X.
-// The standard human (about 15 segments), `height` metres tall, facing -Y, arms in an A-pose.
+// The standard human (17 segments), `height` metres tall, facing -Y, arms in an A-pose.
 Model standard_human(double height = 1.75);
 HumanJoints standard_human_joints(double height = 1.75);
 // The same topology with segment lengths/directions from measured rest joint positions
 // (a BVH skeleton's or an armature's).
 Model human_from_joints(const HumanJoints& joints);
-
-// World positions of all landmarks at a pose (after forward_kinematics), one row each.
-Points3 landmark_positions(const Model& model, const Data& data);
-
-void forward_kinematics(const Model& model, Data& data, const Pose& pose);
-
-// dp/dqdot for a world point p rigidly attached to `segment` (seed eq. 7), 3 x nv, written into
-// `J_p_q`. Requires forward_kinematics on `data` first.
-void point_jacobian(const Model& model, const Data& data, int segment, const Vec3& p_world,
-                    Eigen::Ref<MatX> J_p_q);
-// Many points at once: rows 3i..3i+2 of J_p_q (3N x nv) are point i's Jacobian.
-void points_jacobian(const Model& model, const Data& data, const Eigen::Ref<const Eigen::VectorXi>& segments,
-                     const Eigen::Ref<const Points3>& p_world, Eigen::Ref<MatX> J_p_q);
-
-// Rotation vector <-> unit quaternion (exp map on SO(3)).
-Quat quat_exp(const Vec3& omega);
-Vec3 quat_log(const Quat& q);
-
-Pose integrate(const Model& model, const Pose& pose, const Eigen::Ref<const VecX>& qdot,
-               double dt = 1.0);
-// qdot such that integrate(model, a, qdot, 1) == b (hinge: projected on the axis).
-VecX difference(const Model& model, const Pose& a, const Pose& b);
-
-// Clamp each joint's rotation vector into its limits (hinge: angle).
-void clamp_to_limits(const Model& model, Pose& pose);
 
 }  // namespace reenact

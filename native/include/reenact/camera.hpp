@@ -3,7 +3,7 @@
 // moving camera). The add-on converts Blender's camera (looking along -Z, Y up) to this.
 #pragma once
 
-#include "reenact/body.hpp"
+#include "reenact/kinematics.hpp"
 
 namespace reenact {
 
@@ -19,6 +19,10 @@ struct Camera {
   // Throws std::invalid_argument naming the bad field (f, size, non-rigid cam_from_world).
   void validate() const;
 };
+
+// The camera of a pyramid level: f, cx, cy and the image size scaled (frames.hpp: a level's
+// pixels per level-0 pixel).
+Camera level_camera(const Camera& camera, double scale);
 
 // Row G^T J of seed eq. 5/8 (1 x nv) for a model point with Jacobian J_p_q (world frame) and
 // image gradients (E_X, E_Y) at its projection. Eq. 5 lives in camera coordinates with (X, Y)

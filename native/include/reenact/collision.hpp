@@ -3,7 +3,7 @@
 // and distances between those are computed from the exact closest points of the two segments.
 #pragma once
 
-#include "reenact/body.hpp"
+#include "reenact/kinematics.hpp"
 
 namespace reenact {
 

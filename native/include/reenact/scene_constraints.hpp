@@ -2,7 +2,7 @@
 // held against a plane, `d^T qdot = c`, each active over a frame range, hard or weighted.
 #pragma once
 
-#include "reenact/body.hpp"
+#include "reenact/kinematics.hpp"
 
 #include <climits>
 #include <functional>

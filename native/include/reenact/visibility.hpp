@@ -4,13 +4,14 @@
 //
 // The rasteriser (BodyRaster) is also the one way to render the model per pixel: which segment,
 // its depth, and the surface point in segment coordinates (for synthetic textured test clips and
-// overlays). Pixel centres are at integer coordinates, as in frames.hpp.
+// overlays). Pixel centres are at integer coordinates, as in frames.hpp. PointSampler puts these
+// together as the tracker uses them: the visible points of one pose, thinned to a budget.
 #pragma once
 
 #include <cstdint>
 #include <vector>
 
-#include "reenact/body.hpp"
+#include "reenact/kinematics.hpp"
 #include "reenact/camera.hpp"
 
 namespace reenact {
@@ -94,5 +95,37 @@ struct VisiblePoint {
 void visible_points(const Model& model, const Data& data, const Camera& camera,
                     const std::vector<SurfaceSample>& samples, const BodyRaster& raster,
                     const VisibilityOptions& options, std::vector<VisiblePoint>& out);
+
+// The part of the tracker's settings the sampler reads (TrackSettings fills it; no defaults
+// here, so that they live in one place).
+struct SamplerSettings {
+  double points_per_pixel = 0.0;  // surface samples per pixel of projected area
+  int raster_width = 0;           // the z-buffer is rendered at most this wide
+  int max_points = 0;             // visible points kept (evenly thinned); <= 0: all
+  double min_facing = 0.0;        // cos(normal, view) below which a point is near the silhouette
+};
+
+// Visible sample points of the model for one pose and camera (surface samples, z-buffer,
+// silhouette test), without silhouette points, thinned evenly to at most max_points.
+class PointSampler {
+ public:
+  PointSampler(const Model& model, const SamplerSettings& settings);
+  // Needs forward_kinematics on data. The result stays valid until the next call.
+  const std::vector<VisiblePoint>& sample(const Model& model, const Data& data, const Camera& camera);
+  // Whether a point of `segment` is seen in the z-buffer of the last sample() call.
+  bool seen(const Vec3& p_world, int segment) const;
+  // Surface points on the outline of the whole body's projection (z-buffer pixels next to the
+  // background), evenly thinned to at most max_points: the model's silhouette. Needs
+  // forward_kinematics on data. Valid until the next call; re-renders the z-buffer.
+  const std::vector<VisiblePoint>& contour(const Model& model, const Data& data, const Camera& camera, int max_points);
+
+ private:
+  SamplerSettings s_;
+  Camera small_;
+  BodyRaster raster_;
+  std::vector<SurfaceSample> samples_;
+  std::vector<VisiblePoint> all_, out_, contour_;
+  VisibilityOptions options_;
+};
 
 }  // namespace reenact

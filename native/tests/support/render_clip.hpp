@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "reenact/body.hpp"
+#include "reenact/kinematics.hpp"
 #include "reenact/camera.hpp"
 #include "reenact/visibility.hpp"
 #include "cameras.hpp"
