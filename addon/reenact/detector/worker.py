@@ -200,7 +200,7 @@ def main(argv=None):
     if count:
         last = min(last, count)
     roi = _parse_roi(args.roi, width, height) if args.roi else None
-    todo = list(range(first, last + 1, args.every))
+    todo = range(first, last + 1, args.every)       # a range: O(1) "in" and len
 
     pose = _offline_pose()
     box = None
