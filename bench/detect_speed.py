@@ -119,13 +119,30 @@ def sheet(result, path, every=None):
         cv2.imwrite(path, cv2.hconcat(tiles))
 
 
+def print_table(path):
+    with open(path) as f:
+        runs = json.load(f)["runs"]
+    print("| run | size | frames | person found | confident joints | height px | fps | fps per CPU-s | load |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in runs:
+        w, h = r["resolution"]
+        roi = " (roi)" if r["roi"] else ""
+        print(f"| {r['name']}{roi} | {w}x{h} | {r['range'][0]}-{r['range'][1]} | {r['found_fraction']:.0%} "
+              f"| {r['confident_fraction']:.0%} | {r['person_height_px_median']} | {r['fps']} "
+              f"| {r['fps_cpu']} | {r['load_average_1min'][1]} |")
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", default=os.path.join(ROOT, "bench", "results", "detect_speed.json"))
     ap.add_argument("--python", default=os.path.join(ROOT, ".venv", "detect", "bin", "python"))
     ap.add_argument("--only", help="comma-separated run names")
     ap.add_argument("--sheets", action="store_true")
+    ap.add_argument("--table", action="store_true", help="print the JSON's runs as a Markdown table")
     args = ap.parse_args()
+    if args.table:
+        return print_table(args.json)
     if not os.path.isfile(args.python):
         print(f"reenact: error: {args.python}: no detector venv (requirements/ensure_venv.sh detect)", file=sys.stderr)
         return 2

@@ -14,9 +14,11 @@ frame. After that the same person is followed by their box: each frame is cut to
 the previous frame's landmarks (1.5x their extent, so the detector sees the whole figure with
 context), scaled to CROP_PX (small figures, ~80-100 px tall in vtest and the old film, are
 enlarged ~3x) and run through the person detector + landmark model; the landmarks are mapped
-back to full-frame pixels. A person found whose centre is far from the followed box is someone
-else: the frame is left empty and the box kept. When the person is lost the box widens a little
-each frame, and (without --roi) the whole frame is searched again.
+back to full-frame pixels; the landmark model runs in video mode (it starts from its previous
+landmarks). A person found whose centre is far from the followed box is someone else: the frame
+is left empty and the box kept. When the person is lost the box widens a little each frame (up
+to LOST_MAX x its last size), and without --roi the whole frame is searched again after
+LOST_FRAMES frames.
 
 stderr: one line per frame looked at, `frame N/M` (N of M frames to look at), so a caller can
 show progress and kill the process to cancel; errors are one line `reenact: error: ...`.
@@ -39,7 +41,9 @@ MODEL_COMPLEXITY = 1            # pose_landmark_full: the only landmark model th
 CROP_PX = 512                   # side of the square crop given to the network
 CONTEXT = 1.5                   # crop side / the person's landmark extent
 ROI_CONTEXT = 1.25              # crop side / the --roi box's longer side
-LOST_GROWTH = 1.15              # the box widens by this each frame the person is not found
+LOST_GROWTH = 1.15              # the box widens by this each frame the person is not found,
+LOST_MAX = 2.0                  # up to this x the last found box (wider would take in others)
+LOST_FRAMES = 10                # without --roi, lost this long: search the whole frame again
 SAME_PERSON = 0.45              # a found person's centre within this x crop side of the box
 MIN_CONFIDENCE = 0.5            # the network's person/landmark thresholds
 
@@ -71,8 +75,12 @@ def _load_keypoints():
     return mod
 
 
-def _offline_pose():
-    """mp.solutions.pose.Pose on the wheel's own model files, with downloads refused."""
+def _offline_pose(video_mode):
+    """mp.solutions.pose.Pose on the wheel's own model files, with downloads refused. In video
+    mode the landmark model starts from the previous frame's landmarks (the crop follows the
+    person, so they stay near where they were in it) and runs the person detector only when it
+    loses them: on the old film's frames 1-60 this found the man in 52 frames against 35 when
+    every crop was detected afresh."""
     import mediapipe as mp
     from mediapipe.python.solutions import download_utils
 
@@ -89,7 +97,7 @@ def _offline_pose():
 
     download_utils.download_oss_model = refuse
     socket.socket.connect = lambda self, *a: refuse("a network connection")
-    return mp.solutions.pose.Pose(static_image_mode=True, model_complexity=MODEL_COMPLEXITY,
+    return mp.solutions.pose.Pose(static_image_mode=not video_mode, model_complexity=MODEL_COMPLEXITY,
                                   smooth_landmarks=False, enable_segmentation=False,
                                   min_detection_confidence=MIN_CONFIDENCE,
                                   min_tracking_confidence=MIN_CONFIDENCE)
@@ -202,8 +210,9 @@ def main(argv=None):
     roi = _parse_roi(args.roi, width, height) if args.roi else None
     todo = range(first, last + 1, args.every)       # a range: O(1) "in" and len
 
-    pose = _offline_pose()
-    box = None
+    tracker = _offline_pose(video_mode=True)     # on the crops that follow the person
+    finder = None                                # on whole frames, made when first needed
+    box, last_found, lost = None, None, 0
     if roi:
         x, y, w, h = roi
         box = Person(x + w / 2, y + h / 2, max(w, h) * ROI_CONTEXT)
@@ -222,25 +231,31 @@ def main(argv=None):
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
         pts = None
         if box is None:
-            pts = _run_full(pose, rgb)
+            finder = finder or _offline_pose(video_mode=False)
+            pts = _run_full(finder, rgb)
         else:
-            pts = _run_crop(pose, rgb, box)
+            pts = _run_crop(tracker, rgb, box)
             if pts is not None:
                 found = Person.from_points(pts)
                 if np.hypot(found.cx - box.cx, found.cy - box.cy) > SAME_PERSON * box.side:
-                    pts = None          # someone else came into the crop
+                    pts = None          # someone else came into the crop: forget them
+                    tracker.reset()
         if pts is not None:
             new = Person.from_points(pts)
-            if box is not None:         # the box follows, its size changing smoothly
-                new.side = float(np.clip(new.side, box.side / 1.25, box.side * 1.25))
-            box = new
+            ref = last_found or box
+            if ref is not None:         # the box follows, its size changing smoothly
+                new.side = float(np.clip(new.side, ref.side / 1.25, ref.side * 1.25))
+            box = last_found = new
+            lost = 0
             frames[frame_no] = kp.map_blazepose(pts)
         else:
             frames[frame_no] = {}
+            lost += 1
             if box is not None:
-                box = Person(box.cx, box.cy, min(box.side * LOST_GROWTH, max(width, height) * 1.5))
-                if start_box is None and box.side >= max(width, height):
-                    box = None          # lost for a while: search the whole frame again
+                ref = last_found or start_box
+                box = Person(box.cx, box.cy, min(box.side * LOST_GROWTH, ref.side * LOST_MAX))
+                if start_box is None and lost >= LOST_FRAMES:
+                    box = last_found = None     # lost for a while: search the whole frame again
         done += 1
         print(f"frame {done}/{len(todo)}", file=sys.stderr, flush=True)
     cap.release()
