@@ -143,6 +143,15 @@ def test_kp_json_round_trip_and_validation(tmp_path):
         K.read_keypoints(path)
 
 
+def test_joint_tracks_for_the_clip_editor():
+    data = {"resolution": [200, 100], "frames": {
+        1: {"left_knee": [50.0, 25.0, 0.9], "nose": [1.0, 1.0, 1.0]},
+        2: {"left_knee": [100.0, 50.0, 0.2]}, 3: {}}}
+    tracks = K.joint_tracks(data, threshold=0.5)
+    assert list(tracks) == ["left_knee"]                      # extras and unseen joints: no track
+    assert tracks["left_knee"] == [(1, 0.25, 0.75, 0.9, True), (2, 0.5, 0.5, 0.2, False)]
+
+
 def test_blazepose_mapping():
     pts = np.zeros((33, 3))
     pts[:, 2] = 0.9

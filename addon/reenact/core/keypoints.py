@@ -537,6 +537,22 @@ def _stop(proc):
             proc.wait()
 
 
+def joint_tracks(data, threshold=0.5, joints=PROJECT_JOINTS):
+    """Keypoints -> one Clip Editor track per joint: {joint: [(frame, x, y, confidence, enabled)]}
+    with x, y normalised as Blender's markers are (0..1, y up: x/width, 1 - y/height), frame the
+    video's (1 = first; the marker's frame is frame - clip.frame_offset, as in ops_track),
+    enabled False where the network is unsure (confidence < threshold). Joints never seen
+    get no track."""
+    w, h = data["resolution"]
+    out = {}
+    for f, js in sorted(data["frames"].items()):
+        for name in joints:
+            if name in js:
+                x, y, c = js[name]
+                out.setdefault(name, []).append((int(f), x / w, 1.0 - y / h, c, c >= threshold))
+    return out
+
+
 def confident_frames(data, joints=None, threshold=0.5, min_joints=None):
     """Frames in which at least min_joints (default: all) of `joints` (default: the 12 limb
     joints) have confidence >= threshold."""

@@ -79,8 +79,8 @@ def _offline_pose(video_mode):
     """mp.solutions.pose.Pose on the wheel's own model files, with downloads refused. In video
     mode the landmark model starts from the previous frame's landmarks (the crop follows the
     person, so they stay near where they were in it) and runs the person detector only when it
-    loses them: on the old film's frames 1-60 this found the man in 52 frames against 35 when
-    every crop was detected afresh."""
+    loses them: on the old film's small, grainy figures this finds the man in far more frames
+    than detecting every crop afresh (bench/detect_speed.py measures it)."""
     import mediapipe as mp
     from mediapipe.python.solutions import download_utils
 
