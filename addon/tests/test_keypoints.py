@@ -235,3 +235,14 @@ def test_real_detector_cancel_and_bad_roi(shared_data, detector_python, tmp_path
     with pytest.raises(K.KeypointError, match=r"--roi 10,10,5000,20: must be a box inside the 1080x1920 frame"):
         K.run_detector(video, out, (1, 2), roi=(10, 10, 5000, 20), python=detector_python,
                        cache_dir=str(tmp_path / "cache"))
+
+
+def test_detector_python_without_mediapipe_is_one_line(tmp_path):
+    video = tmp_path / "clip.mp4"
+    video.write_bytes(b"not looked at")
+    with pytest.raises(K.KeypointError, match=r"worker\.py: --version failed: .*mediapipe is not installed") as e:
+        K.run_detector(str(video), str(tmp_path / "kp.json"), python="/usr/bin/python3",
+                       cache_dir=str(tmp_path / "cache"))
+    assert "\n" not in str(e.value) and not (tmp_path / "kp.json").exists()
+    with pytest.raises(K.KeypointError, match=r"no detector python given"):
+        K.run_detector(str(video), str(tmp_path / "kp.json"), python=None)

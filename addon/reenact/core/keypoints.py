@@ -75,7 +75,7 @@ of the eyes' and mouth's, times 0.8 (it is extrapolated).
 Cache (cache_key)
 -----------------
 sha256 over: the clip's content fingerprint, the detector's name and version (mediapipe's version
-and a hash of worker.py, which does the cropping and mapping) and the settings (range, roi,
+and a hash of worker.py and this file, which do the cropping and mapping) and the settings (range, roi,
 every, model). The clip's fingerprint is the sha256 of all its bytes when it is at most 256 MiB;
 above that, of its size, mtime (ns) and its first and last MiB (hashing gigabytes each run would
 cost more than detecting). A cached result lives in cache_dir (default
@@ -499,7 +499,7 @@ def run_detector(video, out, frame_range=None, roi=None, python=None, progress=N
     env = dict(os.environ, PYTHONNOUSERSITE="1")
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             env=env, start_new_session=True)
-    errors = []
+    errors, last = [], None
     try:
         for line in proc.stderr:
             line = line.strip()
@@ -508,6 +508,8 @@ def run_detector(video, out, frame_range=None, roi=None, python=None, progress=N
                 progress(int(m.group(1)), int(m.group(2)))
             elif line.startswith("reenact: error:"):
                 errors.append(line[len("reenact: error:"):].strip())
+            elif line and not line.startswith(("W0000", "I0000", "WARNING:")):
+                last = line        # a crash's last line (mediapipe's log lines aside)
             if cancel and cancel():
                 _stop(proc)
                 raise DetectCancelled(f"{video}: detection cancelled")
@@ -516,7 +518,8 @@ def run_detector(video, out, frame_range=None, roi=None, python=None, progress=N
         _stop(proc)
         raise
     if rc != 0:
-        raise KeypointError(errors[-1] if errors else f"{video}: the detector failed (exit {rc})")
+        raise KeypointError(errors[-1] if errors else
+                            f"{video}: the detector failed (exit {rc}): {last or 'no message'}")
     data = read_keypoints(cached)
     with open(cached) as f:
         write_atomic(out, json.load(f))

@@ -48,6 +48,7 @@ SAME_PERSON = 0.45              # a found person's centre within this x crop sid
 MIN_CONFIDENCE = 0.5            # the network's person/landmark thresholds
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+KEYPOINTS_PY = os.path.join(os.path.dirname(HERE), "core", "keypoints.py")
 
 
 def _error(msg, code=2):
@@ -56,8 +57,12 @@ def _error(msg, code=2):
 
 
 def identity():
-    with open(os.path.abspath(__file__), "rb") as f:
-        code = hashlib.sha256(f.read()).hexdigest()[:8]
+    # the code that crops and maps joints is part of the version: a change invalidates the cache
+    h = hashlib.sha256()
+    for path in (os.path.abspath(__file__), KEYPOINTS_PY):
+        with open(path, "rb") as f:
+            h.update(f.read())
+    code = h.hexdigest()[:8]
     try:
         mp_version = importlib.metadata.version("mediapipe")
     except importlib.metadata.PackageNotFoundError:
@@ -68,8 +73,7 @@ def identity():
 
 def _load_keypoints():
     # core/keypoints.py by path: importing the add-on package would pull in bpy
-    path = os.path.join(os.path.dirname(HERE), "core", "keypoints.py")
-    spec = importlib.util.spec_from_file_location("reenact_keypoints", path)
+    spec = importlib.util.spec_from_file_location("reenact_keypoints", KEYPOINTS_PY)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
