@@ -9,7 +9,11 @@ bl_info = {
     "category": "Animation",
 }
 
-# The pure-Python parts (core/, cli/) import without bpy; only register() needs Blender.
+import importlib
+
+from . import native
+
+# core/ imports without bpy (pytest, the CLI); only register() needs Blender.
 try:
     import bpy  # noqa: F401
 except ImportError:  # plain Python: pytest, the CLI
@@ -18,27 +22,23 @@ except ImportError:  # plain Python: pytest, the CLI
 # Area modules, each ending with `classes = (...)` in Blender's style. Order matters: property
 # groups before the operators and panels that use them.
 _MODULE_NAMES = (
-    "prefs",
-    "props",
-    "ops_model",
-    "ops_track",
-    "ops_library",
-    "ops_schedule",
-    "ops_modify",
-    "overlay",
-    "ui",
+    "blender.prefs",
+    "blender.props",
+    "ops.model",
+    "ops.track",
+    "ops.library",
+    "ops.schedule",
+    "ops.modify",
+    "ui.overlay",
+    "ui.panels",
 )
 
 
 def _modules():
-    import importlib
-
     return [importlib.import_module(f".{name}", __name__) for name in _MODULE_NAMES]
 
 
 def register():
-    from . import native
-
     native.report_status_to_console()
     for module in _modules():
         for cls in getattr(module, "classes", ()):
