@@ -4,6 +4,7 @@ Each kind lives in its own module with `add_arguments(parser)` and `run(args)`:
   synthetic, speed  -> bench_synthetic.py (synthetic films of real mocap, issue 5)
   model             -> bench_model.py (robot model, issue 3)
   modify            -> bench_modify.py (motion modification, issue 8)
+  footage           -> footage/run.py (real clips against hand-annotated joints, issue 17)
 """
 import importlib
 
@@ -15,6 +16,8 @@ KINDS = {
     "model": ("bench_model", "add_arguments", "run", "robot model kinematics speed/accuracy"),
     "modify": ("bench_modify", "add_arguments", "run",
                "motion modification: warping, avoid/chase, foot slide before/after (issue 8)"),
+    "footage": ("footage.cli", "add_arguments", "run",
+                "real clips against hand-annotated joints: interpolation, detector, fusion, tracker"),
 }
 
 

@@ -275,8 +275,13 @@ def validate(data, src="<shot>"):
         shot["fps"] = fps
 
     cam = data.get("camera")
+    if cam is None:
+        # no camera: core.trackjob estimates it from the keyframes' markers (the model's height
+        # and the floor under the feet fix the rest), and reports what it found
+        shot["camera"] = None
+        return _validate_rest(src, data, shot, {})
     if not isinstance(cam, dict):
-        _fail(src, "camera", "missing: expected {focal_px, cam_from_world, ...}")
+        _fail(src, "camera", "expected {focal_px, cam_from_world, ...}, or leave it out to estimate it")
     camera = {"focal_px": _number(src, "camera.focal_px", cam.get("focal_px"))}
     if camera["focal_px"] <= 0:
         _fail(src, "camera.focal_px", "must be positive")
@@ -299,6 +304,10 @@ def validate(data, src="<shot>"):
             _fail(src, f"camera.cam_from_world_per_frame.{k}", "key must be a frame number")
         camera["cam_from_world_per_frame"][f] = _matrix4(src, f"camera.cam_from_world_per_frame.{k}", m)
     shot["camera"] = camera
+    return _validate_rest(src, data, shot, camera)
+
+
+def _validate_rest(src, data, shot, camera):
     if data.get("crop") is not None:
         shot["crop"] = validate_crop(src, "crop", data["crop"], camera.get("size"))
 

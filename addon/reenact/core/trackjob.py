@@ -218,6 +218,45 @@ def align(model_desc, camera, cam_from_world, markers, init_pose):
     return from_native_pose(model, best["pose"]), float(best["rms_px"])
 
 
+# -- the camera an artist does not know ------------------------------------------------------
+
+def estimate_camera(shot, size):
+    """A static camera for a shot that gives none: focal length, height and tilt from the 2D
+    joint markers of its keyframes, the model's height and the floor under the feet
+    (core.camera_estimate). Returns (camera dict in the shot format, report dict)."""
+    from . import camera_estimate as CE
+
+    marked = [m for m in shot["markers"] if len(m["joints"]) >= MIN_ALIGN_MARKERS]
+    if not marked:
+        raise ValueError("the shot gives no camera and no frame with enough joint markers to "
+                         f"estimate one (at least {MIN_ALIGN_MARKERS} joints at a keyframe)")
+    desc = describe_spec(shot["model"])
+    model = native_model(shot["model"])
+    W, H = int(size[0]), int(size[1])
+
+    def camera_dict(f, cfw):
+        return {"focal_px": float(f), "size": [W, H], "principal": [W / 2.0, H / 2.0],
+                "cam_from_world": np.asarray(cfw).tolist(), "cam_from_world_per_frame": {}}
+
+    def lift(f, k, cam0):
+        camera = camera_dict(f, cam0)
+        init = initial_pose_in_view(desc, camera, marked[k])
+        pose, err = align(desc, camera, cam0, marked[k]["joints"], init)
+        names, P = _n().joint_positions(model, to_native_pose(model, pose))
+        return {nm: np.asarray(p, float) for nm, p in zip(names, P)}, err
+
+    rest = desc["joints"]
+    floor_rest = min(p[2] for p in rest.values())
+    lowest = min(min(rest[j][2] for j in CE.FEET if j in rest), 1.0)
+    est = CE.estimate_camera([m["joints"] for m in marked], (W, H), lift,
+                             foot_height_m=lowest - floor_rest)
+    camera = camera_dict(est["focal_px"], est["cam_from_world"])
+    report = {k: est[k] for k in ("focal_px", "height_m", "tilt_deg", "roll_deg", "floor_residual_m",
+                                  "reprojection_px")}
+    report["keyframes"] = [m["frame"] for m in marked]
+    return camera, report
+
+
 # -- tracking --------------------------------------------------------------------------------
 
 def native_constraints(shot, keyframes):
@@ -300,6 +339,13 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     crop = shot.get("crop")
     clip = open_clip(shot.get("clip"), levels, crop)
     model = native_model(shot["model"])
+    camera_report = None
+    if shot.get("camera") is None:
+        if progress is not None:
+            progress(0.0, "estimating the camera from the keyframes' markers")
+        full = open_clip(shot.get("clip"), 1) if crop else clip  # the video's own size
+        camera, camera_report = estimate_camera(shot, (full.width, full.height))
+        shot = dict(shot, camera=camera)
     keyframes = keyframes_with_markers(shot, describe_spec(shot["model"]), progress)
     if not keyframes:
         raise ValueError("the shot has no keyframe pose and no frame with enough joint markers")
@@ -328,6 +374,12 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         if name in model.landmark_names and len(obs) >= 1:
             joint_tracks.append({"point": name, "frames": np.array([f for f, _ in obs], dtype=np.int32),
                                  "pixels": np.array([xy for _, xy in obs], float)})
+    if shot.get("keypoints"):
+        joint_tracks += detection_tracks(shot["keypoints"], model.landmark_names, first, last)
+    if crop:  # the tracker sees the crop's pixels (pixel centres at integers)
+        (x0, y0, _w, _h), sc = crop["rect"], crop["scale"]
+        for t in joint_tracks:
+            t["pixels"] = (np.asarray(t["pixels"], float) - [x0, y0] + 0.5) * sc - 0.5
     total = last - first + 1
     seen = set()
     calls = [0]
@@ -368,7 +420,44 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     return {"frames": frames, "cancelled": status == "cancelled", "status": status,
             "error": video_frames_in(out.get("error")) or None,
             "warnings": [video_frames_in(w) for w in out.get("warnings") or []],
-            "keyframes": [k["frame"] for k in keyframes]}
+            "keyframes": [k["frame"] for k in keyframes],
+            "camera": shot["camera"], "camera_estimate": camera_report}
+
+
+def detection_tracks(keypoints, landmarks, first, last, threshold=0.5):
+    """A keypoint detector's joints (core.keypoints dict) as 2D evidence for the tracker: one
+    track per joint over the frames where the detector is confident."""
+    per = {}
+    for f, joints in keypoints["frames"].items():
+        f = int(f)
+        if not first <= f <= last:
+            continue
+        for name, (x, y, c) in joints.items():
+            if name in landmarks and c >= threshold:
+                per.setdefault(name, []).append((f - 1, (x, y), c))
+    return [{"point": name, "frames": np.array([f for f, _, _ in obs], dtype=np.int32),
+             "pixels": np.array([xy for _, xy, _ in obs], float),
+             "confidence": np.array([c for _, _, c in obs], float)}
+            for name, obs in sorted(per.items())]
+
+
+def interpolate_keyframes(keyframes, first, last):
+    """Keyframe poses slerped (rotations) and lerped (root) in between, one per frame of
+    [first, last]; held before the first and after the last keyframe. The baseline every
+    tracked result is judged against: what the artist has without the tracker."""
+    ks = sorted(keyframes, key=lambda k: k["frame"])
+    segs = list(ks[0]["rotations"])
+    frames = []
+    for f in range(first, last + 1):
+        lo = max((k for k in ks if k["frame"] <= f), key=lambda k: k["frame"], default=ks[0])
+        hi = min((k for k in ks if k["frame"] >= f), key=lambda k: k["frame"], default=ks[-1])
+        t = 0.0 if hi["frame"] == lo["frame"] else (f - lo["frame"]) / (hi["frame"] - lo["frame"])
+        rots = {s: [float(x) for x in quat.slerp(np.asarray(lo["rotations"][s], float),
+                                                 np.asarray(hi["rotations"][s], float), t)]
+                for s in segs if s in lo["rotations"] and s in hi["rotations"]}
+        root = (1 - t) * np.asarray(lo["root_translation"], float) + t * np.asarray(hi["root_translation"], float)
+        frames.append({"frame": f, "root_translation": [float(x) for x in root], "rotations": rots})
+    return frames
 
 
 def _mean_px(r, count):
