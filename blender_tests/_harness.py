@@ -1,5 +1,9 @@
 """Shared by blender_tests/*: run a file's unittest cases inside Blender, report counts to the
-test runner (REENACT_TEST_RESULT) and exit non-zero on failure (--python-exit-code 1)."""
+test runner (REENACT_TEST_RESULT) and exit non-zero on failure (--python-exit-code 1).
+
+The same files also run as plain scripts under Blender as a Python module (PyPI's bpy, in a
+project venv: `.venv/bpy-4.5/bin/python blender_tests/test_x.py`); importing this module first
+then does what `blender -b --factory-startup --addons reenact` does."""
 import json
 import os
 import subprocess
@@ -10,6 +14,36 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 SHARED = os.path.normpath(os.path.join(ROOT, "..", "shared"))
 OUT = os.path.join(ROOT, "out", "tests")
+# The add-on's modules import as `reenact` even in a bare `blender -b --python FILE` run (the
+# runner's scripts folder links the same directory).
+if os.path.join(ROOT, "addon") not in sys.path:
+    sys.path.append(os.path.join(ROOT, "addon"))
+# Inside `blender --python` bpy is loaded before any script runs; a venv's python has not.
+AS_MODULE = "bpy" not in sys.modules
+
+
+def _start_as_module():
+    """Blender as a Python module: our add-on in a scripts folder of its own (as the runner's
+    blender_user_scripts), no user config, factory settings, the add-on enabled or a clear stop."""
+    scripts = os.path.join(ROOT, "build", "blender_scripts")
+    link = os.path.join(scripts, "addons", "reenact")
+    os.makedirs(os.path.dirname(link), exist_ok=True)
+    if not os.path.lexists(link):
+        os.symlink(os.path.join(ROOT, "addon", "reenact"), link)
+    os.environ["BLENDER_USER_SCRIPTS"] = scripts
+    os.environ["BLENDER_USER_CONFIG"] = os.path.join(ROOT, "build", "bpy_config")
+    os.environ.setdefault("REENACT_ROOT", ROOT)
+    import bpy
+    import addon_utils  # on sys.path once bpy is imported
+
+    bpy.ops.wm.read_factory_settings(use_empty=False)
+    errors = []
+    if addon_utils.enable("reenact", default_set=True, handle_error=errors.append) is None or errors:
+        sys.exit(f"reenact: error: the add-on does not enable in bpy {bpy.app.version_string}: {errors}")
+
+
+if AS_MODULE:
+    _start_as_module()
 
 
 def shared_path(*parts):
