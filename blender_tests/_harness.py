@@ -18,8 +18,12 @@ OUT = os.path.join(ROOT, "out", "tests")
 # runner's scripts folder links the same directory).
 if os.path.join(ROOT, "addon") not in sys.path:
     sys.path.append(os.path.join(ROOT, "addon"))
-# Inside `blender --python` bpy is loaded before any script runs; a venv's python has not.
-AS_MODULE = "bpy" not in sys.modules
+# Blender as a Python module has no binary (a test may have imported bpy before this module).
+try:
+    import bpy as _bpy
+    AS_MODULE = not _bpy.app.binary_path
+except ImportError:  # plain Python without bpy: nothing to run
+    AS_MODULE = False
 
 
 def _start_as_module():
@@ -31,7 +35,11 @@ def _start_as_module():
     if not os.path.lexists(link):
         os.symlink(os.path.join(ROOT, "addon", "reenact"), link)
     os.environ["BLENDER_USER_SCRIPTS"] = scripts
-    os.environ["BLENDER_USER_CONFIG"] = os.path.join(ROOT, "build", "bpy_config")
+    # One config folder per venv (per Blender version), ours only; it holds the preferences
+    # saved below so that a test's read_homefile() keeps the add-on enabled, as --addons does.
+    config = os.path.join(ROOT, "build", "bpy_config", os.path.basename(sys.prefix))
+    os.makedirs(config, exist_ok=True)
+    os.environ["BLENDER_USER_CONFIG"] = config
     os.environ.setdefault("REENACT_ROOT", ROOT)
     import bpy
     import addon_utils  # on sys.path once bpy is imported
@@ -40,6 +48,7 @@ def _start_as_module():
     errors = []
     if addon_utils.enable("reenact", default_set=True, handle_error=errors.append) is None or errors:
         sys.exit(f"reenact: error: the add-on does not enable in bpy {bpy.app.version_string}: {errors}")
+    bpy.ops.wm.save_userpref()
 
 
 if AS_MODULE:

@@ -30,7 +30,8 @@ def main():
                            else "system")
     out_dir = os.path.join(ROOT, "out", "probe", label)
     os.makedirs(out_dir, exist_ok=True)
-    results = {}
+    summary = os.path.join(ROOT, "out", "probe", f"suite-{label}.json")
+    results = json.load(open(summary)) if os.path.exists(summary) else {}  # -k runs add up
     for path in sorted(glob.glob(os.path.join(ROOT, "blender_tests", "test_*.py"))):
         name = os.path.basename(path)
         if args.pattern not in name:
@@ -59,7 +60,6 @@ def main():
         c = counts or {}
         print(f"{label} {name}: rc={rc} passed={c.get('passed')} failed={c.get('failed')} "
               f"skipped={c.get('skipped')}", flush=True)
-        summary = os.path.join(ROOT, "out", "probe", f"suite-{label}.json")
         with open(summary, "w") as f:
             json.dump(results, f, indent=1)
 
