@@ -25,10 +25,12 @@ running the add-on's tests under bpy 4.5.18 and 5.0.1 (PyPI), with the function 
   4.4  bpy_extras.anim_utils.action_get_channelbag_for_slot (4.4+),
        action_ensure_channelbag_for_slot (5.0+; on 4.4/4.5 done by hand) ..... channelbag
   4.0  built-in GPU shader '3D_UNIFORM_COLOR' removed, 'UNIFORM_COLOR' since 3.4 ... builtin_shader
+  4.2  render engine 'BLENDER_EEVEE' -> 'BLENDER_EEVEE_NEXT' (and back in 5.0) ........ eevee_engine
   4.0  Principled BSDF sockets renamed ('Specular' -> 'Specular IOR Level', 'Emission' ->
        'Emission Color', 'Subsurface' -> 'Subsurface Weight', ...) ........... principled_input
   4.2  Material.blend_method replaced by surface_render_method (EEVEE Next) ... set_blend_transparent
-  5.0  Collada (.dae) import removed ...................................... has_operator
+  5.0  Collada (.dae) import removed (bpy.ops.wm.collada_import) ............. has_operator
+  5.0  Material.use_nodes / World.use_nodes deprecated (warning; gone in 6.0) .. not yet needed
 
 `REENACT_COMPAT=legacy` in the environment forces the legacy branch whatever the Blender (only
 for showing in a test that the slotted branch is what makes 5.0 work).
@@ -189,23 +191,11 @@ def new_nla_strip(track, name, start, action, owner=None):
 
 # ---------------------------------------------------------------- drawing and materials
 
-_SHADER_NAMES = {"UNIFORM_COLOR": ("UNIFORM_COLOR", "3D_UNIFORM_COLOR"),
-                 "POLYLINE_UNIFORM_COLOR": ("POLYLINE_UNIFORM_COLOR", "3D_POLYLINE_UNIFORM_COLOR"),
-                 "SMOOTH_COLOR": ("SMOOTH_COLOR", "3D_SMOOTH_COLOR"),
-                 "FLAT_COLOR": ("FLAT_COLOR", "3D_FLAT_COLOR")}
-
-
 def builtin_shader_name(kind="UNIFORM_COLOR"):
-    """The name this Blender's gpu.shader.from_builtin knows for `kind` (4.0 dropped the 3D_ ones;
-    the short names exist since 3.4)."""
-    import gpu
-
-    names = _SHADER_NAMES[kind]
-    doc = gpu.shader.from_builtin.__doc__ or ""
-    for n in names:
-        if f"'{n}'" in doc or f"``{n}``" in doc or n in doc.split():
-            return n
-    return names[0] if bpy.app.version >= (3, 4, 0) else names[1]
+    """The gpu.shader.from_builtin name for `kind`. The short names ('UNIFORM_COLOR',
+    'POLYLINE_UNIFORM_COLOR', ...) work from 3.4 on (checked on 3.4.1 under Xvfb); 4.0 removed
+    the '3D_' / '2D_' ones."""
+    return kind[3:] if kind.startswith(("3D_", "2D_")) else kind
 
 
 def builtin_shader(kind="UNIFORM_COLOR"):
@@ -240,4 +230,14 @@ def set_blend_transparent(mat):
 def has_operator(idname):
     """Whether an operator ('wm.collada_import') exists in this Blender (5.0 dropped Collada)."""
     mod, op = idname.split(".")
-    return hasattr(bpy.types, f"{mod.upper()}_OT_{op}")
+    try:
+        getattr(getattr(bpy.ops, mod), op).get_rna_type()
+    except (KeyError, AttributeError):
+        return False
+    return True
+
+
+def eevee_engine():
+    """The EEVEE render engine's id: 'BLENDER_EEVEE_NEXT' in 4.2 .. 4.5, 'BLENDER_EEVEE' before and in 5.0."""
+    items = bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items
+    return 'BLENDER_EEVEE_NEXT' if 'BLENDER_EEVEE_NEXT' in items else 'BLENDER_EEVEE'
