@@ -2,6 +2,7 @@
 Blender (4.2+) installs it from the file into a repository of the test's own, enables it, and
 the native module inside the installed extension computes (Eigen + OpenCV selftest). On Blender
 3.4 (no extension platform) the file skips with a message."""
+import json
 import os
 import shutil
 import subprocess
@@ -12,7 +13,6 @@ import zipfile
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _harness  # noqa: E402
 
-import addon_utils  # noqa: E402
 import bpy  # noqa: E402
 
 HAS_EXTENSIONS = bpy.app.version >= (4, 2, 0)
@@ -38,16 +38,6 @@ class ExtensionTest(unittest.TestCase):
         if proc.returncode != 0:
             raise AssertionError(f"package_extension.py failed: {proc.stderr.strip()}")
         cls.zip_path = proc.stdout.strip().splitlines()[-1]
-        # The add-on from the source tree (enabled by the harness) would clash with the
-        # installed copy's classes: only the extension may be registered here.
-        addon_utils.disable("reenact", default_set=True)
-        prefs = bpy.context.preferences.extensions
-        old = prefs.repos.get(REPO)
-        if old is not None:
-            prefs.repos.remove(old)
-        cls.repo = prefs.repos.new(name=REPO, module=REPO, custom_directory=os.path.join(DIR, "repo"),
-                                   source='USER')
-        cls.repo.use_custom_directory = True
 
     def test_zip_layout(self):
         with zipfile.ZipFile(self.zip_path) as z:
@@ -59,22 +49,25 @@ class ExtensionTest(unittest.TestCase):
         self.assertTrue(self.zip_path.endswith("-linux_x64.zip"), self.zip_path)
 
     def test_install_enable_native(self):
-        r = bpy.ops.extensions.package_install_files(filepath=self.zip_path, repo=REPO, enable_on_install=True)
-        self.assertEqual(r, {'FINISHED'})
-        module = f"bl_ext.{REPO}.reenact"
-        self.assertTrue(os.path.exists(os.path.join(DIR, "repo", "reenact", "blender_manifest.toml")))
-        self.assertIn(module, bpy.context.preferences.addons.keys())
-        self.assertIn("REENACT_PT", " ".join(dir(bpy.types)))  # the panels registered
-        import importlib
-
-        native = importlib.import_module(module + "._native")
-        self.assertTrue(native.__file__.startswith(os.path.join(DIR, "repo")), native.__file__)
-        residual = native.selftest_residual()
-        print(f"extension {module}: {native.build_info()}, selftest residual {residual:.2e}")
-        self.assertLess(residual, 1e-9)
-        status = importlib.import_module(module + ".native").status()
-        self.assertIn("OpenCV", status)
-        addon_utils.disable(module, default_set=True)
+        # A fresh Blender of the same build: this process already holds the source tree's
+        # add-on and its native module (pybind11 registers a module's types once a process).
+        env = dict(os.environ, BLENDER_USER_CONFIG=os.path.join(DIR, "config"),
+                   BLENDER_USER_SCRIPTS=os.path.join(DIR, "scripts"), PYTHONNOUSERSITE="1")
+        env.pop("REENACT_TEST_RESULT", None)
+        proc = subprocess.run([sys.executable, os.path.join(_harness.HERE, "_extension_child.py"), self.zip_path, DIR], env=env, timeout=600,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("EXTENSION ")]
+        self.assertEqual(proc.returncode, 0, proc.stdout[-3000:])
+        got = json.loads(lines[-1][len("EXTENSION "):])
+        print("extension:", got)
+        self.assertEqual(got["install"], ["FINISHED"])
+        self.assertTrue(got["manifest_installed"])
+        self.assertTrue(got["enabled"])
+        self.assertTrue(got["panels"])
+        self.assertTrue(got["native_file"].startswith(os.path.join(DIR, "repo")), got["native_file"])
+        self.assertLess(got["selftest_residual"], 1e-9)
+        self.assertIn("OpenCV", got["status"])
+        self.assertGreater(got["track_settings"], 0)
 
 
 if __name__ == "__main__":
