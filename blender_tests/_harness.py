@@ -50,6 +50,15 @@ def _start_as_module():
         sys.exit(f"reenact: error: the add-on does not enable in bpy {bpy.app.version_string}: {errors}")
     bpy.ops.wm.save_userpref()
 
+    # read_factory_settings() resets the preferences, unloading the add-on; `blender --addons`
+    # keeps it, so do the same here.
+    @bpy.app.handlers.persistent
+    def _keep_enabled(*_args):
+        if not addon_utils.check("reenact")[1]:
+            addon_utils.enable("reenact", default_set=True)
+
+    bpy.app.handlers.load_factory_preferences_post.append(_keep_enabled)
+
 
 if AS_MODULE:
     _start_as_module()

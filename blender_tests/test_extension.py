@@ -17,7 +17,8 @@ import bpy  # noqa: E402
 
 HAS_EXTENSIONS = bpy.app.version >= (4, 2, 0)
 REPO = "reenact_test"
-DIR = os.path.join(_harness.OUT, "extension")
+# One folder per Blender version: the suites of two versions may run at once.
+DIR = os.path.join(_harness.OUT, "extension-" + bpy.app.version_string.split()[0])
 
 
 def _venv_of_this_python():
