@@ -29,6 +29,7 @@ running the add-on's tests under bpy 4.5.18 and 5.0.1 (PyPI), with the function 
   4.0  Principled BSDF sockets renamed ('Specular' -> 'Specular IOR Level', 'Emission' ->
        'Emission Color', 'Subsurface' -> 'Subsurface Weight', ...) ........... principled_input
   4.2  Material.blend_method replaced by surface_render_method (EEVEE Next) ... set_blend_transparent
+  5.0  ImageFormatSettings.file_format 'FFMPEG' needs media_type = 'VIDEO' first .. set_video_output
   5.0  Collada (.dae) import removed (bpy.ops.wm.collada_import) ............. has_operator
   5.0  Material.use_nodes / World.use_nodes deprecated (warning; gone in 6.0) .. not yet needed
 
@@ -235,6 +236,16 @@ def has_operator(idname):
     except (KeyError, AttributeError):
         return False
     return True
+
+
+def set_video_output(render, container='MPEG4', codec='H264'):
+    """Render to a movie file with FFmpeg (5.0: pick the VIDEO media type before 'FFMPEG')."""
+    im = render.image_settings
+    if "media_type" in im.bl_rna.properties:
+        im.media_type = 'VIDEO'
+    im.file_format = 'FFMPEG'
+    render.ffmpeg.format = container
+    render.ffmpeg.codec = codec
 
 
 def eevee_engine():
