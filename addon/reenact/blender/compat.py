@@ -29,6 +29,7 @@ running the add-on's tests under bpy 4.5.18 and 5.0.1 (PyPI), with the function 
   4.0  Principled BSDF sockets renamed ('Specular' -> 'Specular IOR Level', 'Emission' ->
        'Emission Color', 'Subsurface' -> 'Subsurface Weight', ...) ........... principled_input
   4.2  Material.blend_method replaced by surface_render_method (EEVEE Next) ... set_blend_transparent
+  4.x  view_layer.objects yields None right after objects are removed/linked ... view_layer_objects
   5.0  ImageFormatSettings.file_format 'FFMPEG' needs media_type = 'VIDEO' first .. set_video_output
   5.0  Collada (.dae) import removed (bpy.ops.wm.collada_import) ............. has_operator
   5.0  Material.use_nodes / World.use_nodes deprecated (warning; gone in 6.0) .. not yet needed
@@ -188,6 +189,15 @@ def new_nla_strip(track, name, start, action, owner=None):
     if slotted() and getattr(strip, "action_slot", True) is None:
         strip.action_slot = action_slot(action, owner if owner is not None else track.id_data)
     return strip
+
+
+# ---------------------------------------------------------------- scene
+
+def view_layer_objects(view_layer):
+    """The view layer's objects, synced first: since 4.2 the view layer's object list is resynced
+    lazily, and right after objects are removed / linked it yields None for them (4.5.18)."""
+    view_layer.update()
+    return list(view_layer.objects)
 
 
 # ---------------------------------------------------------------- drawing and materials
