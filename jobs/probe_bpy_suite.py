@@ -5,6 +5,7 @@
 
 Writes out/probe/suite-<label>.json: per file the harness's counts (passed/failed/skipped, the
 failing test ids), exit code and seconds; each file's full output beside it in <label>/FILE.log.
+PROBE_TESTS=DIR runs the test files of another folder under the root (a scratch copy).
 """
 import argparse
 import glob
@@ -32,7 +33,7 @@ def main():
     os.makedirs(out_dir, exist_ok=True)
     summary = os.path.join(ROOT, "out", "probe", f"suite-{label}.json")
     results = json.load(open(summary)) if os.path.exists(summary) else {}  # -k runs add up
-    for path in sorted(glob.glob(os.path.join(ROOT, "blender_tests", "test_*.py"))):
+    for path in sorted(glob.glob(os.path.join(ROOT, os.environ.get("PROBE_TESTS", "blender_tests"), "test_*.py"))):
         name = os.path.basename(path)
         if args.pattern not in name:
             continue
