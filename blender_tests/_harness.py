@@ -93,7 +93,13 @@ def run(module_name="__main__"):
         with open(path, "w") as f:
             json.dump(report, f)
     sys.stdout.flush()
-    if failures or result.testsRun == 0:
+    code = 1 if failures or result.testsRun == 0 else 0
+    if AS_MODULE:
+        # bpy 4.5 as a module was seen to hang at interpreter exit after test_library /
+        # test_interference had passed (threads waiting on a futex): leave at once.
+        sys.stderr.flush()
+        os._exit(code)
+    if code:
         sys.exit(1)
 
 
