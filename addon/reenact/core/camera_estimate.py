@@ -1,0 +1,128 @@
+"""The camera of footage whose camera nobody wrote down: focal length, height above the floor,
+tilt and roll, from the 2D joint markers of a few keyframes (numpy only, no bpy).
+
+Method: a 1-D search over the focal length. For each focal f the caller's `lift` aligns the
+robot model to each keyframe's markers (the Clip Editor's align_2d path: bone lengths fixed), which
+places the model in 3D in front of the camera; that is a PnP-style fit of the model's joints to
+the markers, with the articulation free. Each focal is scored by
+  - the markers' reprojection error (px), against the marker noise, and
+  - the feet-on-floor residual: the lowest foot point of every keyframe must lie on one plane
+    whose normal is the body's mean up direction (metres, against 3 cm),
+and the best focal gives the floor plane in the first keyframe camera's frame: the world is
+built on it (z up, the floor at z = 0, the origin under the camera, x along the camera's x).
+Two rounds: the second aligns in the world found by the first, so the alignment's prior toward
+an upright start pose agrees with the floor.
+
+One view cannot tell scale: the model's height is the caller's (an assumed or measured actor
+height); a larger actor would give the same fit with everything farther away.
+"""
+import math
+
+import numpy as np
+
+UP_FROM = ("left_hip", "right_hip")
+UP_TO = ("left_shoulder", "right_shoulder")
+FEET = ("left_ankle", "right_ankle", "left_toe", "right_toe")
+
+
+def level_camera(height=1.2):
+    """cam_from_world (4x4, OpenCV axes) of a level camera at (0, 0, height) looking along +Y."""
+    R = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = -R @ np.array([0.0, 0.0, height])
+    return T
+
+
+def focal_grid(width, lens_mm=(16.0, 100.0), steps=25):
+    """Focal lengths in pixels for lenses lens_mm[0]..lens_mm[1] on a 36 mm sensor, log-spaced."""
+    lo, hi = (l / 36.0 * width for l in lens_mm)
+    return list(np.exp(np.linspace(math.log(lo), math.log(hi), steps)))
+
+
+def _to(T, P):
+    P = np.asarray(P, float)
+    return P @ T[:3, :3].T + T[:3, 3]
+
+
+def floor_fit(up_vectors, feet_points):
+    """(normal, offset, residual): the plane n.x = d through the feet points with n the mean up
+    (refined by the feet's own plane when they spread over more than half a metre)."""
+    U = np.asarray(up_vectors, float)
+    F = np.asarray(feet_points, float)
+    n = U.mean(0)
+    n /= np.linalg.norm(n)
+    if len(F) >= 3:
+        c = F - F.mean(0)
+        spread = c - np.outer(c @ n, n)
+        if np.sqrt((spread ** 2).sum(1)).max() > 0.5:
+            _, _, Vt = np.linalg.svd(c)
+            m = Vt[2] * np.sign(Vt[2] @ n)
+            if m @ n > math.cos(math.radians(20)):  # the feet's plane, unless it disagrees wildly
+                n = m
+    d = F @ n
+    return n, float(d.mean()), float(np.sqrt(((d - d.mean()) ** 2).mean()))
+
+
+def world_on_floor(n, d):
+    """cam_from_world of a camera whose frame sees the floor as n.x = d (n up, camera coords):
+    the world has z = n, the floor at z = 0, the camera above the origin."""
+    z = np.asarray(n, float) / np.linalg.norm(n)
+    x = np.array([1.0, 0.0, 0.0]) - z[0] * z
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    world_from_cam = np.eye(4)
+    world_from_cam[:3, :3] = np.stack([x, y, z])   # rows: world axes in camera coordinates
+    world_from_cam[:3, 3] = [0.0, 0.0, -d]         # camera height above the floor
+    return np.linalg.inv(world_from_cam)
+
+
+def estimate_camera(markers, size, lift, relative=None, focals=None, marker_sigma_px=2.5,
+                    floor_sigma_m=0.03, rounds=2, start=None, foot_height_m=0.0):
+    """markers: per keyframe {joint: (x, y)} pixels. size: (W, H), the principal point at the
+    centre. lift(f, k, cam_from_world) -> ({joint: world xyz}, rms_px): the model aligned to
+    keyframe k's markers seen by a camera with focal f and that pose (for a moving camera, the
+    first keyframe's; relative[k] = cam_k_from_cam_0 carries it to keyframe k). Returns a dict:
+    focal_px, cam_from_world (the first keyframe's), height_m, floor_residual_m, reprojection_px,
+    tilt_deg, roll_deg, scores [[f, score, rms_px, floor_m]], rounds. foot_height_m: how far
+    the model's lowest foot joint stands above the floor at rest (the floor is below the joints)."""
+    K = len(markers)
+    if K < 1:
+        raise ValueError("camera estimate: no keyframe with markers")
+    rel = [np.eye(4) if relative is None else np.asarray(relative[k], float) for k in range(K)]
+    focals = list(focals or focal_grid(size[0]))
+    cam = np.asarray(start if start is not None else level_camera(), float)
+    best = None
+    for rnd in range(rounds):
+        scores = []
+        for f in focals:
+            up, feet, rms = [], [], []
+            for k in range(K):
+                joints, err = lift(f, k, cam)
+                rms.append(err)
+                # into the first keyframe camera's frame (lift's world is the one `cam` sees)
+                c = {j: _to(cam, p) for j, p in joints.items()}
+                a = np.mean([c[j] for j in UP_FROM], axis=0)
+                b = np.mean([c[j] for j in UP_TO], axis=0)
+                u = (b - a) / np.linalg.norm(b - a)
+                up.append(u)
+                feet.append(np.array([c[j] for j in FEET if j in c]))
+            U = np.array(up)
+            n0 = U.mean(0)
+            n0 /= np.linalg.norm(n0)
+            lowest = np.array([fk[np.argmin(fk @ n0)] for fk in feet])
+            n, d, resid = floor_fit(U, lowest)
+            r = float(np.sqrt(np.mean(np.square(rms))))
+            score = (r / marker_sigma_px) ** 2 + (resid / floor_sigma_m) ** 2
+            scores.append([float(f), float(score), r, resid, n, d])
+        i = int(np.argmin([s[1] for s in scores]))
+        f, score, r, resid, n, d = scores[i]
+        d -= foot_height_m
+        cam = world_on_floor(n, d)
+        best = dict(focal_px=f, cam_from_world=cam, height_m=-d, floor_residual_m=resid,
+                    reprojection_px=r, scores=[s[:4] for s in scores], rounds=rnd + 1)
+    R = best["cam_from_world"][:3, :3]
+    forward = R[2]  # the optical axis in world coordinates
+    best["tilt_deg"] = float(math.degrees(math.asin(max(-1.0, min(1.0, forward[2])))))
+    best["roll_deg"] = float(math.degrees(math.atan2(R[0, 2], -R[1, 2])))
+    return best
