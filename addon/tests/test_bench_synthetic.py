@@ -88,3 +88,52 @@ def test_film_look_is_grey_grainy_seeded_and_decodable(tmp_path):
     assert np.abs(a.astype(int) - cv2.cvtColor(cv2.cvtColor(c, cv2.COLOR_BGR2GRAY), cv2.COLOR_GRAY2BGR)).mean() > 3
     fps, n = BS.decode_fps(clip)
     assert n == 5 and fps > 0
+
+
+def test_floor_gauge_recovers_a_turn_and_shift_on_the_floor():
+    rng = np.random.default_rng(4)
+    truth = rng.normal(size=(30, 3))
+    a = 0.8
+    R = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]])
+    est = (truth - [1.0, 2.0, 0.0]) @ R       # R.T applied: the estimate is turned back by a
+    G = BS.floor_gauge(est, truth)
+    moved = est @ G[:3, :3].T + G[:3, 3]
+    assert np.allclose(moved, truth, atol=1e-9)
+    assert G[2, 3] == 0.0 and np.allclose(G[2, :3], [0, 0, 1])   # height is not the gauge's
+
+
+def test_joint_markers_are_the_projection_plus_seeded_noise():
+    J = {j: np.tile([0.1 * i, 0.0, 1.0], (5, 1)) for i, j in enumerate(BS.MARKED_JOINTS)}
+    cam = dict(cam_from_world=np.stack([BS.look_at([0, 0, 1], 0, 0, 4)] * 5), f=600.0, cx=319.5, cy=239.5)
+    exact = BS.joint_markers(J, cam, [0, 3], 0.0, 0)
+    a = BS.joint_markers(J, cam, [0, 3], 2.5, 7)
+    b = BS.joint_markers(J, cam, [0, 3], 2.5, 7)
+    d = np.array([np.subtract(a[k][j], exact[k][j]) for k in range(2) for j in BS.MARKED_JOINTS])
+    assert a == b and 1.5 < d.std() < 3.5
+    uv, _ = BS.project(cam["cam_from_world"][0], 600.0, 319.5, 239.5, J["head"][0])
+    assert np.allclose(exact[0]["head"], uv)
+
+
+def test_make_tables_writes_only_between_the_markers(tmp_path):
+    import importlib.util
+    import json
+    spec = importlib.util.spec_from_file_location("make_tables", os.path.join(
+        os.path.dirname(__file__), "..", "..", "bench", "make_tables.py"))
+    mt = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mt)
+    res = tmp_path / "results"
+    res.mkdir()
+    d = dict(bvh="/x/walk.bvh", conditions="artist", frame_range=[0, 120], fps=30.0, keyframes=[0, 37],
+             keyframe_every=37, tracker_px_median=2.0, tracker_px_mean=4.0, tracker_px_p90=9.0,
+             tracker_mpjpe_mm=100.0, tracker_mpjpe_pelvis_mm=50.0, interp_px_median=8.0, interp_px_mean=8.0,
+             interp_px_p90=20.0, interp_mpjpe_mm=80.0, interp_mpjpe_pelvis_mm=60.0, tracker_diverged=True,
+             tracker_unsolved_frames=7)
+    (res / "walk.json").write_text(json.dumps(d))
+    readme = tmp_path / "README.md"
+    readme.write_text(f"before\n{mt.BEGIN}\nold table 1.23\n{mt.END}\nafter\n")
+    mt.main(["--results", str(res), "--write", "--readme", str(readme)])
+    text = readme.read_text()
+    assert text.startswith("before\n") and text.endswith(f"{mt.END}\nafter\n") and "1.23" not in text
+    assert "Artist conditions" in text and "2.00 / 4.00 / 9.00" in text
+    assert "0.25, 0.50" in text and "1.25, 0.83" in text      # ratios to interpolation
+    assert "full: diverged, 7 held" in text

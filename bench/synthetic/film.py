@@ -191,6 +191,55 @@ def tile_texture(colours, seed, size=512):
     return np.clip(rgb * (0.55 + 0.9 * n), 0, 1)
 
 
+def brick_texture(seed, size=1024, rows=16):
+    """Bricks with mortar, per-brick colour and noise, baked into an image (a cluttered backdrop
+    without the cost of procedural shaders in Cycles)."""
+    rng = np.random.default_rng(seed)
+    v, u = np.mgrid[0:size, 0:size] / size
+    r = np.floor(v * rows)
+    shift = (r % 2) * 0.5
+    cols = rows // 2
+    c = np.floor(u * cols + shift)
+    tint = rng.uniform(0.35, 1.0, (rows + 1, cols + 2, 3)) * np.array([0.75, 0.42, 0.30])
+    rgb = tint[r.astype(int), c.astype(int) % (cols + 2)]
+    fu, fv = (u * cols + shift) % 1.0, (v * rows) % 1.0
+    mortar = (fu < 0.04) | (fv < 0.08)
+    rgb = np.where(mortar[..., None], np.array([0.62, 0.6, 0.55]), rgb)
+    n = value_noise(rng, size, 32, 3)[..., None]
+    return np.clip(rgb * (0.6 + 0.8 * n), 0, 1)
+
+
+def clutter_boxes(centre, normal, floor_z, seed, count=7):
+    """Boxes of random size and texture standing in front of the wall (behind the actor): edges
+    and texture the tracker must not lock onto."""
+    rng = np.random.default_rng(seed)
+    along = np.cross([0.0, 0.0, 1.0], normal)
+    imgs = [texture_image(f"box_tex{k}", tile_texture(((rng.random(3) * 0.8), (rng.random(3) * 0.6)), 10 + k, 256))
+            for k in range(3)]
+    for k in range(count):
+        size = rng.uniform([0.3, 0.3, 0.3], [1.0, 0.8, 1.6])
+        off = rng.uniform(-4.0, 4.0)
+        depth = rng.uniform(0.3, 1.2)
+        loc = np.asarray(centre, float) + along * off + np.asarray(normal, float) * depth
+        loc[2] = floor_z + size[2] / 2
+        bpy.ops.mesh.primitive_cube_add(size=1.0, location=tuple(loc),
+                                        rotation=(0, 0, float(rng.uniform(0, np.pi))))
+        box = bpy.context.active_object
+        box.name = f"box{k}"
+        box.scale = tuple(size)
+        mat = bpy.data.materials.new(f"box{k}_mat")
+        mat.use_nodes = True
+        nt = mat.node_tree
+        bsdf = diffuse_shader(nt)
+        coord = nt.nodes.new("ShaderNodeTexCoord")
+        tex = nt.nodes.new("ShaderNodeTexImage")
+        tex.image = imgs[k % len(imgs)]
+        tex.projection = "BOX"
+        nt.links.new(coord.outputs["Object"], tex.inputs["Vector"])
+        nt.links.new(tex.outputs["Color"], bsdf.inputs["Color"])
+        box.data.materials.append(mat)
+
+
 def diffuse_shader(nt):
     """A plain diffuse BSDF wired to the output (cheaper than Principled; matte cloth)."""
     nt.nodes.remove(nt.nodes["Principled BSDF"])
@@ -228,7 +277,7 @@ def body_material(obj, w, names):
         p.material_index = 0
 
 
-def textured_plane(name, size, location, rotation, repeats, colours, seed):
+def textured_plane(name, size, location, rotation, repeats, colours, seed, image=None):
     bpy.ops.mesh.primitive_plane_add(size=size, location=location, rotation=rotation)
     plane = bpy.context.active_object
     plane.name = name
@@ -240,7 +289,7 @@ def textured_plane(name, size, location, rotation, repeats, colours, seed):
     mapping = nt.nodes.new("ShaderNodeMapping")
     mapping.inputs["Scale"].default_value = (repeats, repeats, 1.0)
     tex = nt.nodes.new("ShaderNodeTexImage")
-    tex.image = texture_image(name + "_tile", tile_texture(colours, seed))
+    tex.image = image or texture_image(name + "_tile", tile_texture(colours, seed))
     tex.extension = "REPEAT"
     nt.links.new(coord.outputs["UV"], mapping.inputs["Vector"])
     nt.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
@@ -314,6 +363,8 @@ def main():
     floor_z = float(S["floor_z"])
     wall = S["wall"]                         # centre (3,), normal (3,)
     frame_numbers = S["frame_numbers"].astype(int)
+    backdrop = str(S["backdrop"]) if "backdrop" in S else "plain"
+    shutter = float(S["motion_blur"]) if "motion_blur" in S else 0.0  # in frames; 0 = off
     os.makedirs(out_dir, exist_ok=True)
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -350,8 +401,13 @@ def main():
     textured_plane("floor", 60.0, (0, 0, floor_z), (0, 0, 0), 30.0, ((0.45, 0.4, 0.33), (0.18, 0.16, 0.14)), 2)
     centre, normal = wall[0], wall[1]
     yaw = float(np.arctan2(normal[1], normal[0]))
-    textured_plane("wall", 40.0, tuple(centre), (np.pi / 2, 0, yaw - np.pi / 2), 24.0,
-                   ((0.22, 0.3, 0.38), (0.55, 0.52, 0.45)), 3)
+    if backdrop == "cluttered":
+        textured_plane("wall", 40.0, tuple(centre), (np.pi / 2, 0, yaw - np.pi / 2), 20.0,
+                       None, 3, image=texture_image("bricks", brick_texture(3)))
+        clutter_boxes(centre, normal, floor_z, 4)
+    else:
+        textured_plane("wall", 40.0, tuple(centre), (np.pi / 2, 0, yaw - np.pi / 2), 24.0,
+                       ((0.22, 0.3, 0.38), (0.55, 0.52, 0.45)), 3)
     sun = bpy.data.lights.new("sun", "SUN")
     sun.energy = 2.2
     sun.angle = 0.05
@@ -404,18 +460,43 @@ def main():
     scene.cycles.use_adaptive_sampling = False
     scene.view_layers[0].cycles.use_denoising = False
     r.threads_mode = "AUTO"
+    if shutter > 0:
+        # Cycles blurs what moves between sub-frames: the pose and camera are keyframed
+        # (linear), and each frame is rendered at its own scene frame
+        r.use_motion_blur = True
+        r.motion_blur_shutter = shutter
+        scene.cycles.motion_blur_position = "CENTER"
     say(f"scene built in {time.time() - t0:.1f} s ({len(names)} bones, {len(v)} vertices)")
 
     pelvis = names.index("pelvis")
     R0 = rest_rot[pelvis]
     done = 0
     worst = 0.0
-    for i, fno in enumerate(frame_numbers):
-        path = os.path.join(out_dir, f"{fno:04d}.png")
+    def pose_frame(i):
         for k, pb in enumerate(arm.pose.bones):
             pb.rotation_quaternion = tuple(quats[i, k])
         arm.pose.bones[pelvis].location = tuple(R0.T @ (root[i] - rest_origin[pelvis]))
         place_camera(i)
+
+    if shutter > 0:
+        for i in range(len(frame_numbers)):
+            pose_frame(i)
+            for pb in arm.pose.bones:
+                pb.keyframe_insert("rotation_quaternion", frame=i + 1)
+            arm.pose.bones[pelvis].keyframe_insert("location", frame=i + 1)
+            cam.keyframe_insert("location", frame=i + 1)
+            cam.keyframe_insert("rotation_euler", frame=i + 1)
+        for ob in (arm, cam):
+            for fc in ob.animation_data.action.fcurves:
+                for kp in fc.keyframe_points:
+                    kp.interpolation = "LINEAR"
+        say(f"keyframed {len(frame_numbers)} frames for motion blur (shutter {shutter:g} frame)")
+    for i, fno in enumerate(frame_numbers):
+        path = os.path.join(out_dir, f"{fno:04d}.png")
+        if shutter > 0:
+            scene.frame_set(i + 1)
+        else:
+            pose_frame(i)
         bpy.context.view_layer.update()
         heads = np.array([arm.pose.bones[n].head for n in names])
         worst = max(worst, float(np.abs(heads - truth[i]).max()))

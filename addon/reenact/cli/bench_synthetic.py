@@ -34,8 +34,9 @@ def add_synthetic_arguments(p):
     p.add_argument("--mapping", help="joint mapping file (robot_joint = BvhJoint[:end]); default: by names")
     p.add_argument("--frames", default="0:120", help="A:B frame range after resampling (default 0:120)")
     p.add_argument("--fps", type=float, default=None, help="film frame rate (default: the BVH's, at most 30)")
-    p.add_argument("--keyframe-every", type=int, default=30,
-                   help="a keyframe each K frames (0: the first frame only); default 30")
+    p.add_argument("--keyframe-every", type=int, default=None,
+                   help="a keyframe each K frames (0: the first frame only); default 37 (artist: not a "
+                        "multiple of a gait cycle), 30 with --oracle")
     p.add_argument("--camera", default="60,10,auto",
                    help="AZ,EL,DIST: azimuth (deg, 0 = in front of the actor), elevation (deg), "
                         "distance (m or 'auto' to frame the whole motion); default 60,10,auto")
@@ -48,6 +49,32 @@ def add_synthetic_arguments(p):
                    help="film: grey, grain, flicker, slight blur (an old movie)")
     p.add_argument("--seed", type=int, default=0, help="seed of the film look's grain and flicker")
     p.add_argument("--samples", type=int, default=4, help="Cycles samples per pixel (default 4)")
+    p.add_argument("--conditions", choices=("artist", "oracle"), default="artist",
+                   help="artist (default): keyframes aligned from noisy 2D joint markers, the model an "
+                        "assumed-height standard human, the camera estimated from the markers, a "
+                        "cluttered backdrop and motion blur; oracle: the true camera, skeleton and "
+                        "keyframe poses, a plain backdrop (the benchmark before issue 15)")
+    p.add_argument("--oracle", dest="conditions", action="store_const", const="oracle",
+                   help="the same as --conditions oracle")
+    p.add_argument("--marker-noise", type=float, default=2.5,
+                   help="artist: Gaussian noise (px, sigma) of the 2D joint markers; default 2.5")
+    p.add_argument("--marker-seed", type=int, default=0, help="artist: seed of the marker noise")
+    p.add_argument("--actor-height", type=float, default=1.70,
+                   help="artist: the height (m) assumed for the actor's model (one view cannot tell "
+                        "scale); default 1.70")
+    p.add_argument("--backdrop", choices=("plain", "cluttered"), default=None,
+                   help="plain: textured floor and wall; cluttered: a brick wall and boxes before it "
+                        "(default: cluttered for artist, plain for oracle)")
+    p.add_argument("--motion-blur", type=float, default=None,
+                   help="Cycles shutter in frames, 0 = off (default: 0.5 for artist, 0 for oracle)")
+    p.add_argument("--sweep-keyframes", default=None,
+                   help="K1,K2,...: one run per keyframe spacing on the same film, a row each in --json "
+                        "(e.g. 15,22,30,37,45,60)")
+    p.add_argument("--sweep-camera", action="store_true",
+                   help="one run per camera cell (--sweep-distances x --sweep-azimuths, elevation "
+                        "from --camera), a row each in --json")
+    p.add_argument("--sweep-distances", default="2.5,5,8", help="metres (default 2.5,5,8)")
+    p.add_argument("--sweep-azimuths", default="0,45,90", help="degrees (default 0,45,90)")
     p.add_argument("--json", required=True, dest="json_out", help="write the figures here")
     p.add_argument("--plot", help="write a PNG plot: error over time + overlay strip")
     p.add_argument("--no-tracker", action="store_true", help="render and score the baseline only")
@@ -238,8 +265,23 @@ def _file_bytes(path):
 
 
 # --- rendering ---------------------------------------------------------------------------------
-def render_film(motion, cam, samples, verbose=True):
-    """Render (or reuse) the clip's frames. Returns the folder of NNNN.png (source frame numbers)."""
+def floor_height(motion):
+    """The filmed floor's height: just under the lowest soles of the motion."""
+    from ..core import skeleton_map as SM
+    mesh = {k: np.asarray(v, float) for k, v in SM.MESH_JOINTS.items()}
+    leg = lambda J: np.mean([np.linalg.norm(J[f"{s}_knee"] - J[f"{s}_hip"]) +
+                             np.linalg.norm(J[f"{s}_ankle"] - J[f"{s}_knee"]) for s in SM.SIDES])
+    J = motion["joints"]
+    scale = leg(motion["rest"]) / leg(mesh)
+    toe = np.minimum(J["left_toe"][:, 2], J["right_toe"][:, 2])
+    ankle = np.minimum(J["left_ankle"][:, 2], J["right_ankle"][:, 2])
+    return float(np.percentile(np.minimum(toe - 0.03 * scale, ankle - 0.09 * scale), 2))
+
+
+def render_film(motion, cam, samples, verbose=True, backdrop="plain", motion_blur=0.0):
+    """Render (or reuse) the clip's frames. Returns the folder of NNNN.png (source frame numbers).
+    backdrop: 'plain' (textured floor and wall) or 'cluttered' (a brick wall and boxes before it);
+    motion_blur: Cycles shutter in frames (0: off)."""
     from ..core import skeleton_map as SM
     numbers = np.arange(motion["start"], motion["stop"])
     rm = motion["rest_model"]
@@ -249,10 +291,8 @@ def render_film(motion, cam, samples, verbose=True):
                              np.linalg.norm(J[f"{s}_ankle"] - J[f"{s}_knee"]) for s in SM.SIDES])
     J = motion["joints"]
     pts = np.concatenate([J[k] for k in J])
-    toe = np.minimum(J["left_toe"][:, 2], J["right_toe"][:, 2])
-    ankle = np.minimum(J["left_ankle"][:, 2], J["right_ankle"][:, 2])
     scale = leg(rest) / leg(mesh)
-    floor_z = float(np.percentile(np.minimum(toe - 0.03 * scale, ankle - 0.09 * scale), 2))
+    floor_z = floor_height(motion)
     # a wall behind the actor, seen by the camera
     cam_pos = np.mean([np.linalg.inv(T)[:3, 3] for T in cam["cam_from_world"]], axis=0)
     d = np.array(cam["target"]) - cam_pos
@@ -271,6 +311,11 @@ def render_film(motion, cam, samples, verbose=True):
              resolution=np.array([cam["width"], cam["height"]]), samples=samples,
              cam_from_world=cam["cam_from_world"], f_px=cam["f"], floor_z=floor_z,
              wall=np.stack([centre, -d]), frame_numbers=numbers)
+    # today's film (plain, sharp) keeps its cache key: the new scene fields only when used
+    if backdrop != "plain":
+        arrays["backdrop"] = np.array(backdrop)
+    if motion_blur > 0:
+        arrays["motion_blur"] = np.array(float(motion_blur))
     # the cache key is what Blender is given (plus film.py): edits elsewhere that do not change
     # the scene keep the renders
     key = _sha(_file_bytes(FILM_SCRIPT), *(_array_bytes(arrays[k]) for k in sorted(arrays)))
@@ -445,12 +490,18 @@ def tracker_settings(args):
 
 def run_tracker(N, mode, clip, motion, cam, keyframes, settings=None):
     """Track `clip` with the native tracker (issue 4) in `mode` ('full' or 'paper'), given the
-    true poses at the keyframes. Returns (rotations (n, K, 4), root (n, 3), seconds, info).
-    The timing covers opening the clip, decoding and tracking (one thread), as track_fps asks."""
+    true poses at the keyframes (oracle). Returns (rotations (n, K, 4), root (n, 3), seconds, info)."""
     model = native_model(N, motion["rest"])
-    n = motion["rotations"].shape[0]
     keys = {int(k): np.concatenate([motion["root"][k], motion["rotations"][k].reshape(-1)])
             for k in keyframes}
+    return track_poses(N, mode, clip, model, cam, keys, motion["rotations"].shape[0], settings)
+
+
+def track_poses(N, mode, clip, model, cam, keys, n, settings=None):
+    """Track n frames of `clip` from keyframe poses keys {frame: (3 + 4 K,)} with the camera cam
+    (per frame when cam['motion'] is 'follow'). Returns (rotations (n, K, 4), root (n, 3), seconds,
+    info); info names the frames held at an earlier pose (not solved). The timing covers opening
+    the clip, decoding and tracking (one thread), as track_fps asks."""
     s = {"mode": mode}
     s.update(settings or {})
     t0 = time.perf_counter()
@@ -465,31 +516,179 @@ def run_tracker(N, mode, clip, motion, cam, keyframes, settings=None):
     poses = np.asarray(res["poses"], float)
     solved = np.asarray(res["solved"], bool)
     first = int(res["first_frame"])
-    K = motion["rotations"].shape[1]
+    K = (len(next(iter(keys.values()))) - 3) // 4
     R = np.empty((n, K, 4))
     T = np.empty((n, 3))
     last = None
-    unsolved = 0
+    held = []
     for i in range(n):
         r = i - first
         if 0 <= r < len(poses) and solved[r]:
             last = poses[r]
-        elif last is None:  # nothing solved yet: hold the first keyframe's truth
-            last = keys[min(keys)]
-            unsolved += 1
         else:
-            unsolved += 1
+            if last is None:  # nothing solved yet: hold the first keyframe
+                last = keys[min(keys)]
+            held.append(i)
         T[i] = last[:3]
         R[i] = last[3:].reshape(K, 4)
     pts = np.asarray(res["points"], float)
     tracked = [i for i in range(len(pts)) if solved[i] and (i + first) not in keys]
-    info = dict(track_fps=(n - unsolved) / secs if secs > 0 else None, seconds=secs, status=res["status"],
-                error=res.get("error", ""), unsolved_frames=unsolved,
+    info = dict(track_fps=(n - len(held)) / secs if secs > 0 else None, seconds=secs, status=res["status"],
+                error=res.get("error", ""), unsolved_frames=len(held), held_frames=held,
+                diverged=res["status"] == "diverged",
                 points_per_frame=float(np.mean(pts[tracked])) if tracked else None,
-                residual_median=float(np.nanmedian(np.asarray(res["residual"], float))))
+                residual_median=float(np.nanmedian(np.asarray(res["residual"], float))),
+                warnings=list(res.get("warnings") or []))
     if res["status"] not in ("ok",):
         log(f"reenact: bench: tracker ({mode}) {res['status']}: {res.get('error', '')}")
     return R, T, secs, info
+
+
+# --- artist conditions (issue 15) -----------------------------------------------------------------
+MARKED_JOINTS = ("head", "neck", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
+                 "left_wrist", "right_wrist", "left_hip", "right_hip", "left_knee", "right_knee",
+                 "left_ankle", "right_ankle", "left_toe", "right_toe")
+
+
+def joint_markers(J, cam, keyframes, sigma, seed):
+    """The artist's 2D joint markers at the keyframes: the true joints projected, plus Gaussian
+    noise (sigma px, seeded). [{joint: (x, y)}] in keyframe order."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in keyframes:
+        m = {}
+        for j in MARKED_JOINTS:
+            uv, _ = project(cam["cam_from_world"][k], cam["f"], cam["cx"], cam["cy"], J[j][k])
+            m[j] = (uv + rng.normal(0.0, sigma, 2)).tolist()
+        out.append(m)
+    return out
+
+
+def native_joints(N, model, R, T):
+    """{landmark: (n, 3)} of the native model at poses R (n, K, 4), T (n, 3)."""
+    rows = {}
+    for i in range(len(T)):
+        names, P = N.joint_positions(model, N.Pose.from_array(np.concatenate([T[i], R[i].reshape(-1)])))
+        for k, name in enumerate(names):
+            rows.setdefault(name, []).append(P[k])
+    return {k: np.asarray(v, float) for k, v in rows.items()}
+
+
+def floor_gauge(est, truth):
+    """The turn about the vertical and the shift (4x4) that best carry estimated joints (M, 3)
+    onto the truth's in the floor plane: what one view and an artist's floor cannot tell (where
+    on the floor, facing which way), fixed from the keyframes only."""
+    est, truth = np.asarray(est, float), np.asarray(truth, float)
+    ce, ct = est.mean(0), truth.mean(0)
+    a, b = (est - ce)[:, :2], (truth - ct)[:, :2]
+    yaw = math.atan2(float((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum()), float((a * b).sum()))
+    G = np.eye(4)
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    G[:2, :2] = [[c, -s_], [s_, c]]
+    G[:2, 3] = ct[:2] - G[:2, :2] @ ce[:2]
+    return G
+
+
+def artist_setup(N, motion, cam, keyframes, args, floor_z):
+    """Keyframe poses, model and camera as an artist gets them from the footage alone (the
+    truth is used for the markers and, for a tracking shot, the camera's path relative to its
+    first frame, standing in for Blender's camera solve, which is not run). Returns a dict."""
+    from ..core import camera_estimate as CE
+    from ..core import trackjob as TJ
+    W, H = cam["width"], cam["height"]
+    n = motion["rotations"].shape[0]
+    J = motion["joints"]
+    markers = joint_markers(J, cam, keyframes, args.marker_noise, args.marker_seed)
+    rest = TJ.standard_joints(args.actor_height)
+    desc = TJ.model_from_joints(rest)
+    model = TJ.native_model(desc)
+    Ts = np.asarray(cam["cam_from_world"])
+    moving = cam["motion"] == "follow"
+    # cam_k_from_cam_0: a camera solve's relative path (identity for a fixed camera)
+    rel = [Ts[k] @ np.linalg.inv(Ts[keyframes[0]]) if moving else np.eye(4) for k in keyframes]
+
+    def camera_dict(f, cfw):
+        return {"focal_px": float(f), "size": [W, H], "principal": [cam["cx"], cam["cy"]],
+                "cam_from_world": np.asarray(cfw).tolist(), "cam_from_world_per_frame": {}}
+
+    def align(f, i, cam0):
+        cfw = rel[i] @ cam0
+        camera = camera_dict(f, cfw)
+        init = TJ.initial_pose_in_view(desc, camera, {"frame": keyframes[i], "joints": markers[i]})
+        pose, err = TJ.align(desc, camera, cfw, markers[i], init)
+        return pose, err
+
+    def lift(f, i, cam0):
+        pose, err = align(f, i, cam0)
+        names, P = N.joint_positions(model, TJ.to_native_pose(model, pose))
+        return {nm: np.asarray(p, float) for nm, p in zip(names, P)}, err
+
+    lowest = min(min(rest[j][2] for j in CE.FEET if j in rest), 1.0)
+    floor_rest = min(p[2] for p in rest.values())
+    est = CE.estimate_camera(markers, (W, H), lift, relative=rel if moving else None,
+                             marker_sigma_px=max(args.marker_noise, 0.5),
+                             foot_height_m=lowest - floor_rest)
+    f = est["focal_px"]
+    cam0 = est["cam_from_world"]
+    # the estimated camera per frame, in the estimated world (floor at z = 0)
+    est_T = np.stack([(Ts[i] @ np.linalg.inv(Ts[keyframes[0]]) if moving else np.eye(4)) @ cam0
+                      for i in range(n)])
+    est_cam = dict(cam, f=f, cam_from_world=est_T)
+    keys, aligned_err, key_joints = {}, [], []
+    seg = list(model.segment_names)
+    for i, k in enumerate(keyframes):
+        pose, err = align(f, i, cam0)
+        p = TJ.to_native_pose(model, pose)
+        keys[int(k)] = np.asarray(p.to_array(), float)
+        aligned_err.append(err)
+    R = np.stack([keys[k][3:].reshape(len(seg), 4) for k in keyframes])
+    T = np.stack([keys[k][:3] for k in keyframes])
+    kj = native_joints(N, model, R, T)
+    names = list(SM_scored())
+    G = floor_gauge(np.concatenate([kj[j] for j in names]),
+                    np.concatenate([J[j][keyframes] for j in names]))
+    G[2, 3] = floor_z  # the estimated floor (z = 0) onto the filmed floor
+    # the camera against the truth, in the truth's world
+    p_est = (G @ np.linalg.inv(cam0))[:3, 3]
+    p_true = np.linalg.inv(Ts[keyframes[0]])[:3, 3]
+    true_tilt = -float(cam["elevation"])
+    bones = [(a, b) for a, b in SCORED_EDGES]
+    lt = np.array([np.linalg.norm(np.subtract(motion["rest"][a], motion["rest"][b])) for a, b in bones])
+    le = np.array([np.linalg.norm(np.subtract(rest[a], rest[b])) for a, b in bones])
+    true_height = float(max(v[2] for v in motion["rest"].values()) - min(v[2] for v in motion["rest"].values()))
+    report = dict(focal_px=f, focal_true_px=cam["f"], focal_err_pct=100.0 * (f - cam["f"]) / cam["f"],
+                  position_err_m=float(np.linalg.norm(p_est - p_true)), position_est=p_est.tolist(),
+                  position_true=p_true.tolist(), height_m=est["height_m"],
+                  height_true_m=float(p_true[2] - floor_z), tilt_deg=est["tilt_deg"], tilt_true_deg=true_tilt,
+                  roll_deg=est["roll_deg"], floor_residual_m=est["floor_residual_m"],
+                  reprojection_px=est["reprojection_px"], focal_scores=est["scores"],
+                  moving_camera_path="truth relative to the first keyframe (stands in for a camera "
+                                     "solve)" if moving else None,
+                  gauge="turn about the vertical and floor-plane shift fitted to the keyframes' "
+                        "truth (one view cannot tell them); the estimated floor put on the filmed one")
+    return dict(model=model, rest=rest, cam=est_cam, keys=keys, gauge=G, markers=markers,
+                camera_estimate=report, aligned_px=aligned_err,
+                model_info=dict(kind="standard human at an assumed height (one view cannot tell "
+                                     "scale; alignment keeps bone lengths, so nothing more is fitted)",
+                                height_m=args.actor_height, true_height_m=true_height),
+                bone_length_err_mm=dict(mean=float(np.abs(le - lt).mean() * 1000),
+                                        max=float(np.abs(le - lt).max() * 1000)))
+
+
+def SM_scored():
+    from ..core import skeleton_map as SM
+    return SM.SCORED_JOINTS
+
+
+def interpolate_native(keys, n, K):
+    """Interpolation of keyframe arrays {frame: (3 + 4 K,)} (the baseline), as rotations, root."""
+    ks = sorted(keys)
+    rot = np.zeros((n, K, 4))
+    root = np.zeros((n, 3))
+    for k in ks:
+        rot[k] = keys[k][3:].reshape(K, 4)
+        root[k] = keys[k][:3]
+    return interpolate_keyframes(rot, root, ks)
 
 
 # --- truth on disk -------------------------------------------------------------------------------
@@ -585,30 +784,65 @@ def plot(path, series, keyframes, frames_dir, numbers, truth2d, est2d, title, la
 
 
 # --- the command ------------------------------------------------------------------------------
-def run_synthetic(args):
+MODE_KEYS = {"full": "tracker", "paper": "paper", "interp": "interp"}
+
+
+def _parse_list(text, what, kind=float):
+    try:
+        vals = [kind(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ReenactError(f"{what} {text!r}: expected numbers separated by commas") from None
+    if not vals:
+        raise ReenactError(f"{what} {text!r}: empty")
+    return vals
+
+
+def score_modes(J, cam, est, est_cams, G, keyframes, names):
+    """Per mode: 2D (the estimate seen through the camera the tracker was given, against the
+    truth seen through the true camera) and 3D (the estimate carried into the truth's world by G)
+    figures over the non-keyframe frames, plus per-frame medians and per-joint figures."""
+    from ..core import metrics as MT
+    Tt = np.stack([J[j] for j in names], axis=1)
+    uv_t, _ = project(cam["cam_from_world"], cam["f"], cam["cx"], cam["cy"], Tt)
+    n = Tt.shape[0]
+    mask = np.ones(n, bool)
+    mask[list(keyframes)] = False
+    results, per_frame = {}, {}
+    for mode, Je in est.items():
+        c = est_cams[mode]
+        E = np.stack([Je[j] for j in names], axis=1)
+        uv_e, _ = project(c["cam_from_world"], c["f"], c["cx"], c["cy"], E)
+        e2 = np.linalg.norm(uv_t - uv_e, axis=-1)
+        Ew = E @ G[:3, :3].T + G[:3, 3]
+        root_e = Je["pelvis"] @ G[:3, :3].T + G[:3, 3]
+        r = MT.motion_report(Ew, Tt, root_e, J["pelvis"], e2, mask)
+        m = mask if mask.any() else np.ones(n, bool)
+        r["per_joint_px_median"] = [round(float(v), 3) for v in np.median(e2[m], axis=0)]
+        r["per_joint_mm_mean"] = [round(float(v) * 1000, 1) for v in MT.joint_errors(Ew, Tt)[m].mean(axis=0)]
+        results[mode] = r
+        per_frame[mode] = np.median(e2, axis=1)
+    return results, per_frame
+
+
+def bench_once(args, motion, camera, every, N, verbose=True):
+    """One film tracked and scored under args.conditions. Returns (the result dict, plot data)."""
     from ..core import skeleton_map as SM
     t_start = time.time()
-    frames = _parse_frames(args.frames)
     W, H = _parse_resolution(args.resolution)
-    az, el, dist = _parse_camera(args.camera)
-    # --settings checked before any rendering (a typo must not cost a cold render)
-    settings = tracker_settings(args)
-    if settings and not args.no_tracker and tracker_available() is not None:
-        known = tracker_available().default_track_settings()
-        unknown = sorted(set(settings) - set(known))
-        if unknown:
-            raise ReenactError(f"--settings: unknown tracker setting {unknown[0]!r} (known: {', '.join(sorted(known))})")
-    if args.lens <= 1:
-        raise ReenactError(f"--lens {args.lens}: must be a focal length in mm")
-    motion = prepare_motion(args.bvh, args.mapping, args.fps, frames)
+    az, el, dist = camera
+    artist = args.conditions == "artist"
+    backdrop = args.backdrop or ("cluttered" if artist else "plain")
+    blur = args.motion_blur if args.motion_blur is not None else (0.5 if artist else 0.0)
     n = motion["rotations"].shape[0]
     J = motion["joints"]
     cam = choose_camera(np.stack([J[k] for k in J], axis=1), az, el, dist, args.lens, W, H,
                         args.follow, motion["root"], motion["fps"])
-    log(f"reenact: bench: {os.path.basename(args.bvh)} frames {motion['start']}:{motion['stop']} at "
-        f"{motion['fps']:g} fps, camera az {az:g} el {el:g} dist {cam['distance']:.2f} m, f {cam['f']:.0f} px, "
-        f"{cam['motion']}")
-    frames_dir, key, t_render = render_film(motion, cam, args.samples)
+    if verbose:
+        log(f"reenact: bench: {os.path.basename(args.bvh)} frames {motion['start']}:{motion['stop']} at "
+            f"{motion['fps']:g} fps, camera az {az:g} el {el:g} dist {cam['distance']:.2f} m, "
+            f"f {cam['f']:.0f} px, {cam['motion']}; {args.conditions} conditions, {backdrop} backdrop, "
+            f"motion blur {blur:g}")
+    frames_dir, key, t_render = render_film(motion, cam, args.samples, backdrop=backdrop, motion_blur=blur)
     numbers = list(range(motion["start"], motion["stop"]))
     look_dir = os.path.join(CACHE, key, f"{args.look}-{args.seed}-{motion['start']}-{motion['stop']}")
     clip, _ = apply_look(frames_dir, numbers, args.look, args.seed, look_dir, motion["fps"])
@@ -616,79 +850,232 @@ def run_synthetic(args):
     dec_fps, n_dec = decode_fps(clip)
     if n_dec != n:
         raise ReenactError(f"{clip}: decoded {n_dec} frames, expected {n}")
-    keyframes = keyframe_list(n, args.keyframe_every)
+    keyframes = keyframe_list(n, every)
     names = list(SM.SCORED_JOINTS)
-    results = {}
-    per_frame = {}
-    est2d_for_plot = None
-    Ri, Ti = interpolate_keyframes(motion["rotations"], motion["root"], keyframes)
-    Ji = joints_from_pose(motion["rest_model"], Ri, Ti)
-    e2, e3 = score(J, Ji, cam, keyframes, names)
-    results["interp"] = summary(e2, e3, keyframes)
-    per_frame["interp"] = np.median(e2, axis=1)
-    est_joints = {"interp": Ji}
-    N = None if args.no_tracker else tracker_available()
+    settings = tracker_settings(args)
+    floor_z = floor_height(motion)
+    K = motion["rotations"].shape[1]
+    extra = {}
+    if artist:
+        if N is None:
+            raise ReenactError("artist conditions align keyframes with the native core: run ./reenact build")
+        setup = artist_setup(N, motion, cam, keyframes, args, floor_z)
+        model, keys, est_cam, G = setup["model"], setup["keys"], setup["cam"], setup["gauge"]
+        joints_of = lambda R, T: native_joints(N, model, R, T)
+        extra = dict(camera_estimate=setup["camera_estimate"], bone_length_err_mm=setup["bone_length_err_mm"],
+                     model=setup["model_info"], markers=dict(joints=list(MARKED_JOINTS), sigma_px=args.marker_noise,
+                                                              seed=args.marker_seed),
+                     keyframe_align_px=setup["aligned_px"])
+        log(f"reenact: bench: camera estimate f {est_cam['f']:.0f} px (true {cam['f']:.0f}, "
+            f"{extra['camera_estimate']['focal_err_pct']:+.1f}%), position off by "
+            f"{extra['camera_estimate']['position_err_m']:.2f} m; bone lengths off by "
+            f"{extra['bone_length_err_mm']['mean']:.0f} mm (mean)")
+    else:
+        keys = {int(k): np.concatenate([motion["root"][k], motion["rotations"][k].reshape(-1)]) for k in keyframes}
+        model = native_model(N, motion["rest"]) if N is not None else None
+        est_cam, G = cam, np.eye(4)
+        joints_of = lambda R, T: joints_from_pose(motion["rest_model"], R, T)
+        extra = dict(bone_length_err_mm=dict(mean=0.0, max=0.0))
+    Ri, Ti = interpolate_native(keys, n, K)
+    est = {"interp": joints_of(Ri, Ti)}
     track_info = {}
-    if N is not None:
+    if N is not None and not args.no_tracker:
         for mode in ("full", "paper"):
-            R, T, secs, info = run_tracker(N, mode, clip, motion, cam, keyframes, tracker_settings(args))
-            Jt = joints_from_pose(motion["rest_model"], R, T)
-            e2, e3 = score(J, Jt, cam, keyframes, names)
-            results[mode] = summary(e2, e3, keyframes)
-            results[mode]["seconds"] = secs
-            per_frame[mode] = np.median(e2, axis=1)
-            est_joints[mode] = Jt
+            R, T, secs, info = track_poses(N, mode, clip, model, est_cam, keys, n, settings)
+            est[mode] = joints_of(R, T)
             track_info[mode] = info
     elif not args.no_tracker:
         log("reenact: bench: the tracker's Python API is not available yet: baseline only")
-
+    est_cams = {m: est_cam for m in est}
+    results, per_frame = score_modes(J, cam, est, est_cams, G, keyframes, names)
+    for mode, info in track_info.items():
+        results[mode]["seconds"] = info["seconds"]
     out = dict(
-        bvh=os.path.abspath(args.bvh), frames=n, frame_range=[motion["start"], motion["stop"]],
-        fps=motion["fps"], keyframes=keyframes, resolution=[W, H], look=args.look, seed=args.seed,
+        bvh=os.path.abspath(args.bvh), conditions=args.conditions, frames=n,
+        frame_range=[motion["start"], motion["stop"]], fps=motion["fps"], keyframe_every=every,
+        keyframes=keyframes, resolution=[W, H], look=args.look, seed=args.seed,
+        backdrop=backdrop, motion_blur_shutter_frames=blur,
         camera=dict(azimuth=az, elevation=el, distance=cam["distance"], lens_mm=args.lens, f_px=cam["f"],
                     cx=cam["cx"], cy=cam["cy"], motion=cam["motion"],
                     cam_from_world_first=np.asarray(cam["cam_from_world"][0]).tolist()),
         samples=args.samples, clip=clip, truth=os.path.join(look_dir, "truth.json"),
-        scored_joints=names, mocap_to_model_mm=motion["mocap_mm"],
-        tracker_px_median=results.get("full", {}).get("px_median"),
-        tracker_px_p90=results.get("full", {}).get("px_p90"),
-        tracker_mpjpe_mm=results.get("full", {}).get("mpjpe_mm"),
-        paper_px_median=results.get("paper", {}).get("px_median"),
-        paper_mpjpe_mm=results.get("paper", {}).get("mpjpe_mm"),
-        interp_px_median=results["interp"]["px_median"], interp_px_p90=results["interp"]["px_p90"],
-        interp_mpjpe_mm=results["interp"]["mpjpe_mm"],
+        scored_joints=names, mocap_to_model_mm=motion["mocap_mm"])
+    out.update(extra)
+    for mode, prefix in MODE_KEYS.items():
+        r = results.get(mode, {})
+        for k in ("px_median", "px_mean", "px_p90", "mpjpe_mm", "mpjpe_mm_median", "mpjpe_pelvis_mm",
+                  "pa_mpjpe_mm", "root_mm"):
+            out[f"{prefix}_{k}"] = r.get(k)
+        info = track_info.get(mode)
+        if mode == "interp":
+            info = dict(unsolved_frames=0, diverged=False, held_frames=[])
+        if info is not None:
+            out[f"{prefix}_unsolved_frames"] = info["unsolved_frames"]
+            out[f"{prefix}_diverged"] = info["diverged"]
+            out[f"{prefix}_held_frames"] = info["held_frames"]
+    out.update(
         track_fps=track_info.get("full", {}).get("track_fps"), decode_fps=dec_fps,
         decode_pyramid_fps=_pyramid_fps(N, clip) if N is not None else None,
-        tracker=track_info, tracker_settings=tracker_settings(args),
+        tracker=track_info, tracker_settings=settings,
         points_per_frame=track_info.get("full", {}).get("points_per_frame"),
-        dof=int(N.human_from_joints(list(motion["rest"]), np.array(list(motion["rest"].values()))).nv)
-        if N is not None else _native_dof(motion),
-        render_seconds=t_render, total_seconds=None,
+        dof=int(model.nv) if model is not None else _native_dof(motion),
+        render_seconds=t_render, total_seconds=time.time() - t_start,
         per_frame_px_median={k: np.round(v, 3).tolist() for k, v in per_frame.items()},
-        per_method=results,
-    )
-    out["total_seconds"] = time.time() - t_start
-    _write_json(os.path.abspath(args.json_out), out)
-    # table
-    print(f"{'method':10s} {'2D median px':>13s} {'2D p90 px':>10s} {'MPJPE mm':>9s}  worst joint (median px)")
+        per_method=results)
+    plot_data = dict(per_frame=per_frame, keyframes=keyframes, look_dir=look_dir, numbers=numbers,
+                     cam=cam, est_cam=est_cam, est=est, J=J, names=names, track_info=track_info)
+    return out, plot_data
+
+
+def print_table(out):
+    names = out["scored_joints"]
+    print(f"{'method':8s} {'px median':>9s} {'mean':>7s} {'p90':>7s} {'MPJPE':>7s} {'pelvis':>7s} "
+          f"{'PA':>6s} {'root':>7s}  held  worst joint (median px)")
     for mode in ("full", "paper", "interp"):
-        if mode in results:
-            r = results[mode]
-            w = int(np.argmax(r["per_joint_px_median"]))
-            print(f"{mode:10s} {r['px_median']:13.2f} {r['px_p90']:10.2f} {r['mpjpe_mm']:9.1f}  "
-                  f"{names[w]} {r['per_joint_px_median'][w]:.1f}")
-    print(f"frames {n}, keyframes {keyframes}, decode {dec_fps:.0f} fps, "
-          f"track {out['track_fps'] if out['track_fps'] else '-'} fps, render {t_render:.0f} s, "
-          f"total {out['total_seconds']:.0f} s; mocap->model joints {motion['mocap_mm']:.1f} mm")
+        r = out["per_method"].get(mode)
+        if r is None:
+            continue
+        pre = MODE_KEYS[mode]
+        w = int(np.argmax(r["per_joint_px_median"]))
+        held = out.get(f"{pre}_unsolved_frames", 0)
+        print(f"{mode:8s} {r['px_median']:9.2f} {r['px_mean']:7.2f} {r['px_p90']:7.2f} {r['mpjpe_mm']:7.1f} "
+              f"{r['mpjpe_pelvis_mm']:7.1f} {r['pa_mpjpe_mm']:6.1f} {r['root_mm']:7.1f}  {held:4d}  "
+              f"{names[w]} {r['per_joint_px_median'][w]:.1f}")
+    ce = out.get("camera_estimate")
+    if ce:
+        print(f"camera estimate: f {ce['focal_px']:.0f} px (true {ce['focal_true_px']:.0f}, {ce['focal_err_pct']:+.1f}%), "
+              f"position off by {ce['position_err_m']:.2f} m, height {ce['height_m']:.2f} m (true "
+              f"{ce['height_true_m']:.2f}), tilt {ce['tilt_deg']:.1f} deg (true {ce['tilt_true_deg']:.1f}); "
+              f"bone lengths off by {out['bone_length_err_mm']['mean']:.0f} mm mean, "
+              f"{out['bone_length_err_mm']['max']:.0f} max")
+    print(f"{out['conditions']} conditions, frames {out['frames']}, keyframes {out['keyframes']}, "
+          f"decode {out['decode_fps']:.0f} fps, track {out['track_fps'] or 0:.1f} fps, "
+          f"render {out['render_seconds']:.0f} s, total {out['total_seconds']:.0f} s; "
+          f"mocap->model joints {out['mocap_to_model_mm']:.1f} mm")
+
+
+def write_plot(path, out, pd, args):
+    W, H = out["resolution"]
+    show = "full" if "full" in pd["est"] else "interp"
+    c, e = pd["cam"], pd["est_cam"]
+    truth2d = {j: project(c["cam_from_world"], c["f"], c["cx"], c["cy"], pd["J"][j])[0] for j in pd["names"]}
+    est2d = {j: project(e["cam_from_world"], e["f"], e["cx"], e["cy"], pd["est"][show][j])[0] for j in pd["names"]}
+    plot(os.path.abspath(path), pd["per_frame"], pd["keyframes"], pd["look_dir"], pd["numbers"], truth2d, est2d,
+         f"{os.path.basename(args.bvh)}  {W}x{H} {out['conditions']}  overlay: green truth, red {show}",
+         {m: f"{m} ({i['status']}: {i['unsolved_frames']} frames held)" for m, i in pd["track_info"].items()
+          if i["status"] != "ok"})
+
+
+SWEEP_FIELDS = ("px_median", "px_mean", "px_p90", "mpjpe_mm", "mpjpe_pelvis_mm", "pa_mpjpe_mm", "root_mm",
+                "unsolved_frames", "diverged", "held_frames")
+
+
+def sweep_row(out, **cell):
+    row = dict(cell)
+    for pre in ("tracker", "paper", "interp"):
+        for k in SWEEP_FIELDS:
+            row[f"{pre}_{k}"] = out.get(f"{pre}_{k}")
+    for k in ("px_median", "px_mean", "mpjpe_mm", "mpjpe_pelvis_mm"):
+        t, i = row.get(f"tracker_{k}"), row.get(f"interp_{k}")
+        row[f"ratio_{k}"] = t / i if t is not None and i else None
+    if "camera_estimate" in out:
+        ce = out["camera_estimate"]
+        row["camera_estimate"] = {k: ce[k] for k in ("focal_px", "focal_true_px", "focal_err_pct", "position_err_m")}
+    row.update(keyframes=out["keyframes"], camera_distance=out["camera"]["distance"],
+               render_seconds=out["render_seconds"], total_seconds=out["total_seconds"])
+    return row
+
+
+def sweep_plot(path, rows, label, title):
+    """Tracker / interpolation ratios per cell (2D median, 2D mean, 3D world, 3D pelvis-aligned),
+    one group of bars a cell; 1.0 = as good as interpolating."""
+    import cv2
+    keys = [("ratio_px_median", (40, 40, 220), "2D median"), ("ratio_px_mean", (120, 120, 255), "2D mean"),
+            ("ratio_mpjpe_mm", (200, 120, 0), "3D world"), ("ratio_mpjpe_pelvis_mm", (0, 160, 0), "3D pelvis")]
+    Wp, Hp = max(700, 110 * len(rows) + 120), 420
+    img = np.full((Hp, Wp, 3), 255, np.uint8)
+    x0, y0, x1, y1 = 60, 50, Wp - 20, Hp - 70
+    vals = [r.get(k) or 0.0 for r in rows for k, _, _ in keys]
+    ymax = max(1.2, min(6.0, max(vals) * 1.1))
+    Y = lambda v: int(y1 - (y1 - y0) * min(v, ymax) / ymax)
+    cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 0), 1)
+    for t in np.linspace(0, ymax, 5):
+        cv2.putText(img, f"{t:.1f}", (15, Y(t) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
+    cv2.line(img, (x0, Y(1.0)), (x1, Y(1.0)), (0, 0, 0), 1)
+    gw = (x1 - x0) / max(1, len(rows))
+    for i, r in enumerate(rows):
+        bw = gw * 0.8 / len(keys)
+        for j, (k, col, _) in enumerate(keys):
+            v = r.get(k)
+            if v is None:
+                continue
+            xa = int(x0 + gw * i + gw * 0.1 + bw * j)
+            cv2.rectangle(img, (xa, Y(v)), (int(xa + bw - 2), y1), col, -1)
+        cv2.putText(img, label(r), (int(x0 + gw * i + 4), y1 + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1)
+        if r.get("tracker_diverged"):
+            cv2.putText(img, "diverged", (int(x0 + gw * i + 4), y1 + 34), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 255), 1)
+    cv2.putText(img, title, (x0, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
+    cv2.putText(img, "full tracker / interpolation (below the black line: better than interpolating)",
+                (x0, 42), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)
+    for j, (_, col, name) in enumerate(keys):
+        cv2.rectangle(img, (x0 + 150 * j, Hp - 25), (x0 + 150 * j + 20, Hp - 12), col, -1)
+        cv2.putText(img, name, (x0 + 150 * j + 26, Hp - 13), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)
+    tmp = path + ".tmp.png"
+    cv2.imwrite(tmp, img)
+    os.replace(tmp, path)
+
+
+def run_synthetic(args):
+    frames = _parse_frames(args.frames)
+    _parse_resolution(args.resolution)
+    az, el, dist = _parse_camera(args.camera)
+    # --settings checked before any rendering (a typo must not cost a cold render)
+    settings = tracker_settings(args)
+    N = None if (args.no_tracker and args.conditions == "oracle") else tracker_available()
+    if settings and not args.no_tracker and N is not None:
+        known = N.default_track_settings()
+        unknown = sorted(set(settings) - set(known))
+        if unknown:
+            raise ReenactError(f"--settings: unknown tracker setting {unknown[0]!r} (known: {', '.join(sorted(known))})")
+    if args.lens <= 1:
+        raise ReenactError(f"--lens {args.lens}: must be a focal length in mm")
+    every = args.keyframe_every if args.keyframe_every is not None else (37 if args.conditions == "artist" else 30)
+    sweep_k = _parse_list(args.sweep_keyframes, "--sweep-keyframes", int) if args.sweep_keyframes else None
+    dists = _parse_list(args.sweep_distances, "--sweep-distances")
+    azs = _parse_list(args.sweep_azimuths, "--sweep-azimuths")
+    if args.sweep_camera and any(d <= 0.5 for d in dists):
+        raise ReenactError(f"--sweep-distances {args.sweep_distances!r}: distances must exceed 0.5 m")
+    motion = prepare_motion(args.bvh, args.mapping, args.fps, frames)
+    json_out = os.path.abspath(args.json_out)
+    if sweep_k or args.sweep_camera:
+        rows = []
+        base = dict(bvh=os.path.abspath(args.bvh), conditions=args.conditions,
+                    frame_range=[motion["start"], motion["stop"]], fps=motion["fps"])
+        if sweep_k:
+            cells = [dict(keyframe_every=k, camera=(az, el, dist)) for k in sweep_k]
+            label = lambda r: f"K={r['keyframe_every']}"
+            title = f"{os.path.basename(args.bvh)}: keyframe spacing sweep ({args.conditions})"
+        else:
+            cells = [dict(distance_m=d, azimuth_deg=a, camera=(a, el, d)) for d in dists for a in azs]
+            label = lambda r: f"{r['distance_m']:g}m {r['azimuth_deg']:g}d"
+            title = f"{os.path.basename(args.bvh)}: camera sweep ({args.conditions})"
+        for c in cells:
+            cell = {k: v for k, v in c.items() if k != "camera"}
+            out, _ = bench_once(args, motion, c["camera"], c.get("keyframe_every", every), N)
+            rows.append(sweep_row(out, **cell))
+            print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in rows[-1].items()
+                              if k.startswith("ratio") or k in cell}))
+            _write_json(json_out, dict(base, rows=rows, complete=False))  # a partial sweep survives
+        _write_json(json_out, dict(base, rows=rows, complete=True,
+                                   backdrop=out["backdrop"], motion_blur_shutter_frames=out["motion_blur_shutter_frames"]))
+        if args.plot:
+            sweep_plot(os.path.abspath(args.plot), rows, label, title)
+        return 0
+    out, pd = bench_once(args, motion, (az, el, dist), every, N)
+    _write_json(json_out, out)
+    print_table(out)
     if args.plot:
-        show = "full" if "full" in est_joints else "interp"
-        truth2d = {j: project(cam["cam_from_world"], cam["f"], cam["cx"], cam["cy"], J[j])[0] for j in names}
-        est2d = {j: project(cam["cam_from_world"], cam["f"], cam["cx"], cam["cy"], est_joints[show][j])[0]
-                 for j in names}
-        plot(os.path.abspath(args.plot), per_frame, keyframes, look_dir, numbers, truth2d, est2d,
-             f"{os.path.basename(args.bvh)}  {W}x{H} {args.look}  overlay: green truth, red {show}",
-             {m: f"{m} ({i['status']}: {i['unsolved_frames']} frames held)" for m, i in track_info.items()
-              if i["status"] != "ok"})
+        write_plot(args.plot, out, pd, args)
     return 0
 
 
