@@ -90,10 +90,15 @@ def estimate_camera(markers, size, lift, relative=None, focals=None, marker_sigm
     if K < 1:
         raise ValueError("camera estimate: no keyframe with markers")
     rel = [np.eye(4) if relative is None else np.asarray(relative[k], float) for k in range(K)]
-    focals = list(focals or focal_grid(size[0]))
+    focals = list(focals or focal_grid(size[0], steps=13))
     cam = np.asarray(start if start is not None else level_camera(), float)
     best = None
     for rnd in range(rounds):
+        if rnd and len(focals) > 2:
+            # later rounds: finer, between the neighbours of the best focal so far
+            step = math.log(focals[1] / focals[0])
+            f0 = best["focal_px"]
+            focals = list(np.exp(np.linspace(math.log(f0) - step, math.log(f0) + step, 7)))
         scores = []
         for f in focals:
             up, feet, rms = [], [], []
@@ -120,7 +125,8 @@ def estimate_camera(markers, size, lift, relative=None, focals=None, marker_sigm
         d -= foot_height_m
         cam = world_on_floor(n, d)
         best = dict(focal_px=f, cam_from_world=cam, height_m=-d, floor_residual_m=resid,
-                    reprojection_px=r, scores=[s[:4] for s in scores], rounds=rnd + 1)
+                    reprojection_px=r, scores=(best or {}).get("scores", []) + [s[:4] for s in scores],
+                    rounds=rnd + 1)
     R = best["cam_from_world"][:3, :3]
     forward = R[2]  # the optical axis in world coordinates
     best["tilt_deg"] = float(math.degrees(math.asin(max(-1.0, min(1.0, forward[2])))))
