@@ -655,7 +655,7 @@ def artist_setup(N, motion, cam, keyframes, args, floor_z):
     bones = [(a, b) for a, b in SCORED_EDGES]
     lt = np.array([np.linalg.norm(np.subtract(motion["rest"][a], motion["rest"][b])) for a, b in bones])
     le = np.array([np.linalg.norm(np.subtract(rest[a], rest[b])) for a, b in bones])
-    true_height = float(max(v[2] for v in motion["rest"].values()) - min(v[2] for v in motion["rest"].values()))
+    extent = lambda joints: float(max(v[2] for v in joints.values()) - min(v[2] for v in joints.values()))
     report = dict(focal_px=f, focal_true_px=cam["f"], focal_err_pct=100.0 * (f - cam["f"]) / cam["f"],
                   position_err_m=float(np.linalg.norm(p_est - p_true)), position_est=p_est.tolist(),
                   position_true=p_true.tolist(), height_m=est["height_m"],
@@ -670,7 +670,9 @@ def artist_setup(N, motion, cam, keyframes, args, floor_z):
                 camera_estimate=report, aligned_px=aligned_err,
                 model_info=dict(kind="standard human at an assumed height (one view cannot tell "
                                      "scale; alignment keeps bone lengths, so nothing more is fitted)",
-                                height_m=args.actor_height, true_height_m=true_height),
+                                height_m=args.actor_height,
+                                # lowest to highest rest joint (toe to head top), model vs truth
+                                joint_extent_m=extent(rest), true_joint_extent_m=extent(motion["rest"])),
                 bone_length_err_mm=dict(mean=float(np.abs(le - lt).mean() * 1000),
                                         max=float(np.abs(le - lt).max() * 1000)))
 
