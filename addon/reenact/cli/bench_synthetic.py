@@ -623,11 +623,10 @@ def artist_setup(N, motion, cam, keyframes, args, floor_z):
         names, P = N.joint_positions(model, TJ.to_native_pose(model, pose))
         return {nm: np.asarray(p, float) for nm, p in zip(names, P)}, err
 
-    lowest = min(min(rest[j][2] for j in CE.FEET if j in rest), 1.0)
-    floor_rest = min(p[2] for p in rest.values())
+    # the standard human stands on z = 0: its lowest foot joint is that far above the floor
+    lowest = min(rest[j][2] for j in CE.FEET if j in rest)
     est = CE.estimate_camera(markers, (W, H), lift, relative=rel if moving else None,
-                             marker_sigma_px=max(args.marker_noise, 0.5),
-                             foot_height_m=lowest - floor_rest)
+                             marker_sigma_px=max(args.marker_noise, 0.5), foot_height_m=lowest)
     f = est["focal_px"]
     cam0 = est["cam_from_world"]
     # the estimated camera per frame, in the estimated world (floor at z = 0)
