@@ -84,15 +84,17 @@ def run(args):
     watch.lap("track")
     with open(os.path.join(S, "vtest_walk.align.json")) as f:
         markers = json.load(f)["markers"]
-    # judged on the footage: held-out markers placed by eye at frames the tracker never saw
+    # judged on the footage: markers placed by eye, never the tracker's input (but seen by choices)
     check_path = os.path.join(S, "vtest_walk.check.json")
     check = D.check_markers(walk_shot, walk["frames"], check_path)
     D.write_json(os.path.join(D.WORK, "vtest_walk_check.json"), check)
-    D._say(f"walk vs held-out markers ({len(check['frames'])} frames): tracked {check['mean']['tracked']:.2f} px, "
+    D._say(f"walk vs check markers ({len(check['frames'])} frames): tracked {check['mean']['tracked']:.2f} px, "
            f"keyframes interpolated {check['mean']['interpolated']:.2f} px; per frame " +
            ", ".join(f"{f}: {r['tracked']:.1f}/{r['interpolated']:.1f}" for f, r in sorted(check["frames"].items())))
     for name, v in check["split"].items():
         D._say(f"  {name} frames {v['frames']}: tracked {v['tracked']:.2f} px, interpolated {v['interpolated']:.2f} px")
+    if check["seen_clip"]:
+        D._say("  a seen clip: every check frame took part in a choice (vtest_walk.check.json \"chose\")")
     D._say("  by joints (tracked/interpolated px): " +
            ", ".join(f"{g} {v['tracked']:.1f}/{v['interpolated']:.1f}" for g, v in check["groups"].items()))
     held_out = D.read_json(check_path, "held-out markers")["markers"]

@@ -355,12 +355,15 @@ def check_markers(shot, frames, check_path):
                            f"keyframes {sorted(keys)})")
     mean = {k: float(np.mean([r[k] for r in per.values()])) for k in ("tracked", "interpolated")}
     group_mean = {g: {k: float(np.mean(v)) for k, v in d.items() if v} for g, d in by_group.items()}
-    # frames the shot's settings were chosen on vs frames never used for any choice
-    tuning = [f for f in check.get("tuning_frames", []) if f in per]
-    test = [f for f in per if f not in tuning]
+    # frames that chose the demo's settings, frames that chose other things (interval start, outline
+    # term), frames that never chose anything (check.json "chose" / "never_chose")
+    demo = [f for f in check.get("chose", {}).get("demo_settings", []) if f in per]
+    never = [f for f in check.get("never_chose", []) if f in per]
+    other = [f for f in per if f not in demo and f not in never]
     split = {name: {k: float(np.mean([per[f][k] for f in fs])) for k in ("tracked", "interpolated")} | {"frames": fs}
-             for name, fs in (("tuning", tuning), ("test", test)) if fs}
-    return {"frames": per, "mean": mean, "groups": group_mean, "split": split, "path": check_path}
+             for name, fs in (("demo_settings", demo), ("other_choices", other), ("never_chose", never)) if fs}
+    return {"frames": per, "mean": mean, "groups": group_mean, "split": split, "seen_clip": not never,
+            "path": check_path}
 
 
 def interpolate(shot, a, b):

@@ -68,10 +68,12 @@ def test_vtest_walk_is_tracked_every_frame_and_holds_to_held_out_markers():
     assert len(check["frames"]) >= 3
     print("held-out markers:", check["mean"])
     assert check["mean"]["tracked"] < 8.0, check
-    # and closer to the footage than interpolating the same keyframes, also on the frames no
-    # setting was chosen on
+    # and closer to the footage than interpolating the same keyframes, also on the frames the demo's
+    # settings were not chosen on (they did choose the interval start and outline term: a seen clip)
     assert check["mean"]["tracked"] < check["mean"]["interpolated"], check
-    assert check["split"]["test"]["tracked"] < check["split"]["test"]["interpolated"], check["split"]
+    other = check["split"]["other_choices"]
+    assert other["tracked"] < other["interpolated"], check["split"]
+    assert check["seen_clip"] and "never_chose" not in check["split"], check["split"]
 
 
 def test_resample_keeps_the_ends_and_counts_frames():
