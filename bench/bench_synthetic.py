@@ -736,6 +736,19 @@ def resized_clip(src_dir, n, size, out_dir):
     return avi
 
 
+def _provenance():
+    """When, at which commit and under what load a speed figure was measured: the README's speed
+    sentence is generated from these, and a table measured before a tracker change says so."""
+    def git(*a):
+        r = subprocess.run(["git", "-C", ROOT, *a], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        return r.stdout.strip() if r.returncode == 0 else None
+
+    dirty = git("status", "--porcelain", "--untracked-files=no", "--", "native", "addon/reenact")
+    return dict(measured_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), commit=git("rev-parse", "HEAD"),
+                commit_date=git("log", "-1", "--format=%cI"), native_tree_dirty=bool(dirty),
+                load_average=[round(x, 2) for x in os.getloadavg()], cpu_count=os.cpu_count())
+
+
 def run_speed(args):
     """Frames per second of the `full` tracker against clip size and sample-point count, beside
     decoding alone, on one synthetic film (rendered once at 640x480, resized)."""
@@ -757,6 +770,7 @@ def run_speed(args):
     apply_look(frames_dir, numbers, "clean", 0, base, motion["fps"])
     keyframes = keyframe_list(n, 30)
     N = tracker_available()
+    load_at_start = [round(x, 2) for x in os.getloadavg()]
     rows = []
     for (w, h) in sizes:
         s = w / 640.0
@@ -777,7 +791,7 @@ def run_speed(args):
             for p, v in row["track"].items()) or "tracker n/a"
         print(f"{w}x{h}: decode {dec:.0f} fps   {track_txt}")
     out = dict(bvh=os.path.abspath(args.bvh), frames=n, keyframes=keyframes, rows=rows,
-               dof=_native_dof(motion), threads=1)
+               dof=_native_dof(motion), threads=1, load_average_at_start=load_at_start, **_provenance())
     if args.json_out:
         _write_json(os.path.abspath(args.json_out), out)
     if N is None:
