@@ -4,6 +4,7 @@ Clips are rendered here: the robot model's own z-buffer (render_labels with the 
 pixel) textured in numpy, moved by a known motion, written as PNG frames."""
 import os
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -161,21 +162,55 @@ def test_exception_in_progress_stops_and_is_raised(scene):
         N.track(model, N.Clip(pattern), cam, {0: truth[0]}, settings=SETTINGS, last_frame=9, progress=boom)
 
 
-def test_gil_is_released_while_tracking(scene):
-    model, cam, pattern, truth = scene
-    done = threading.Event()
-    ticks = [0]
+def python_progress_during(call, margin=0.1):
+    """Runs call() on a second thread, timing it just before and after, while this thread counts
+    loop ticks. Returns (the call's window in s, the largest gap between ticks inside its inner
+    part [start + margin*window, end - margin*window]). A native call that keeps the GIL leaves
+    the inner part without a tick (gap ~ 0.8 window); one that releases it leaves ticks all through."""
+    t = {}
 
     def run():
-        N.track(model, N.Clip(pattern), cam, {0: truth[0]}, settings=SETTINGS, last_frame=9)
-        done.set()
+        t["start"] = time.perf_counter()
+        t["result"] = call()
+        t["end"] = time.perf_counter()
 
+    ticks = []
     th = threading.Thread(target=run)
     th.start()
-    while not done.is_set():
-        ticks[0] += 1
+    while th.is_alive():
+        ticks.append(time.perf_counter())
     th.join()
-    assert ticks[0] > 1000
+    window = t["end"] - t["start"]
+    lo, hi = t["start"] + margin * window, t["end"] - margin * window
+    inner = [lo] + [x for x in ticks if lo <= x <= hi] + [hi]
+    return window, float(np.max(np.diff(inner))), t["result"]
+
+
+def gil_released(window, gap):
+    """'Released' when the other thread never waited more than a quarter of the window (the OS
+    may still park it for a time slice on a loaded machine)."""
+    return gap < 0.25 * window
+
+
+def test_gil_probe_tells_a_held_gil_from_a_released_one():
+    # the measurement itself, on C++ busy loops that keep / release the GIL (test support bindings)
+    window, gap, _ = python_progress_during(lambda: N._spin_holding_gil(0.6))
+    assert window >= 0.5 and not gil_released(window, gap), (window, gap)
+    window, gap, _ = python_progress_during(lambda: N._spin_releasing_gil(0.6))
+    assert window >= 0.5 and gil_released(window, gap), (window, gap)
+
+
+def test_gil_is_released_while_tracking(scene):
+    model, cam, pattern, truth = scene
+    clip = N.Clip(pattern)
+    clip.decode_all()  # decoded before: the window is the tracking itself
+    # a denser solve than SETTINGS, so the call lasts long enough to judge
+    settings = dict(SETTINGS, points_per_pixel=4.0)
+    window, gap, r = python_progress_during(
+        lambda: N.track(model, clip, cam, {0: truth[0], 9: truth[9]}, settings=settings))
+    assert r["status"] == "ok", r["error"]
+    assert window >= 0.3, f"track() took {window:.3f} s: too short to judge the GIL"
+    assert gil_released(window, gap), f"no Python progress for {gap:.3f} s of track()'s {window:.3f} s"
 
 
 def test_bad_arguments_raise_value_error_naming_them(scene):
