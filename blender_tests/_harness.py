@@ -18,6 +18,20 @@ def shared_path(*parts):
     return p if os.path.exists(p) else None
 
 
+FIGURES = os.path.join(ROOT, "out", "test_figures")
+
+
+def write_figures(name, figures):
+    """A test's measured figures as out/test_figures/NAME (written whole, then renamed), so the
+    README can cite a file a run wrote instead of a hand-typed number."""
+    os.makedirs(FIGURES, exist_ok=True)
+    path = os.path.join(FIGURES, name)
+    with open(path + ".tmp", "w") as f:
+        json.dump(figures, f, indent=1)
+    os.replace(path + ".tmp", path)
+    return path
+
+
 def reenact_cli(*args, timeout=600):
     """`./reenact ARGS...` as a subprocess, as an artist would run it: (returncode, stdout,
     stderr). The child must not write this test's result file, so its path is not passed on."""

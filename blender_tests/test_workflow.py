@@ -342,6 +342,9 @@ class TrackActor(unittest.TestCase):
         return float(np.mean(joints)), float(np.max(joints)), float(np.mean(root))
 
     def test_track_against_known_motion(self):
+        from reenact.blender import armature
+        from reenact.core import trackjob
+
         robot, clip = self._aligned_shot()
         lib = os.path.join(_shotclip.OUT, "test_library.blend")
         if os.path.exists(lib):
@@ -356,8 +359,21 @@ class TrackActor(unittest.TestCase):
         self.assertIn('pose.bones["thigh.L"].rotation_quaternion', paths)
         self.assertIn('pose.bones["pelvis"].location', paths)
         mean, worst, root = self._curve_errors(robot, action)
+        # the baseline: the same aligned keyframe poses interpolated, scored on the same frames
+        frames = sorted(armature.action_samples(robot, action))
+        keys = [dict(json.loads(k.pose_json), frame=k.frame) for k in robot.reenact.keyframes]
+        interp = trackjob.interpolate_keyframes(keys, frames[0], frames[-1])
+        interp_joints = [joint_error_mm(robot, p, Shot.truth[p["frame"]]) for p in interp]
+        interp_mean, interp_worst = float(np.mean(interp_joints)), float(np.max(interp_joints))
         print(f"reenact: Track Actor vs known motion: mean joint error {mean:.1f} mm, worst frame "
-              f"{worst:.1f} mm, root {root:.1f} mm over {_shotclip.FRAMES} frames")
+              f"{worst:.1f} mm, root {root:.1f} mm over {_shotclip.FRAMES} frames; interpolating the "
+              f"same keyframes: mean {interp_mean:.1f} mm, worst frame {interp_worst:.1f} mm")
+        _harness.write_figures("workflow.json", {
+            "test": "blender_tests/test_workflow.py::TrackActor::test_track_against_known_motion",
+            "frames": [frames[0], frames[-1]], "keyframes": sorted(k["frame"] for k in keys),
+            "tracked_mean_joint_mm": mean, "tracked_worst_joint_mm": worst, "tracked_root_mm": root,
+            "interp_mean_joint_mm": interp_mean, "interp_worst_joint_mm": interp_worst})
+        self.assertLess(mean, interp_mean)
         self.assertLess(mean, 60.0)
         self.assertLess(root, 40.0)
         self.assertTrue(os.path.exists(lib))
