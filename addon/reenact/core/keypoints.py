@@ -1,7 +1,9 @@
 """2D joint keypoints of one person in a clip: the KP.json format, its reader, importers from
 other detectors, and `run_detector` (the project's own detector, run in its venv, cached).
 No bpy, no mediapipe: this module runs in Blender's Python, the CLI's and the detector venv's.
-It imports nothing from the package either (the detector worker loads it by file path).
+The detector worker loads it by file path (importing the package would pull in bpy): then
+core/errors.py and core/fileio.py are loaded by path too (_core_module), so KeypointError is a
+ReenactError and write_atomic is core.fileio's atomic write in both cases.
 
 KP.json (version 1)
 -------------------
@@ -82,14 +84,35 @@ cost more than detecting). A cached result lives in cache_dir (default
 $XDG_CACHE_HOME/reenact/keypoints, else ~/.cache/reenact/keypoints) as <key>.json.
 """
 import hashlib
+import importlib
 import json
 import os
 import re
 import signal
 import subprocess
-import tempfile
+import sys
+import types
 
 import numpy as np
+
+_CORE_DIR = os.path.dirname(os.path.abspath(__file__))
+
+
+def _core_module(name):
+    """core/<name>.py: the package's own module when this file was imported as reenact.core,
+    else (loaded by path) the same file under a bare package that runs no package __init__."""
+    if __package__:
+        return importlib.import_module(f"{__package__}.{name}")
+    pkg = sys.modules.get("_reenact_core")
+    if pkg is None:
+        pkg = types.ModuleType("_reenact_core")
+        pkg.__path__ = [_CORE_DIR]
+        sys.modules["_reenact_core"] = pkg
+    return importlib.import_module(f"_reenact_core.{name}")
+
+
+_errors = _core_module("errors")
+_fileio = _core_module("fileio")
 
 FORMAT_VERSION = 1
 SIDES = ("left", "right")
@@ -106,7 +129,7 @@ WORKER = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))
                       "detector", "worker.py")
 
 
-class KeypointError(Exception):
+class KeypointError(_errors.ReenactError):
     """A bad keypoint file or a failed detector run: str() is one line naming file and frame."""
 
 
@@ -213,18 +236,13 @@ def write_atomic(path, data):
     """JSON to path through a temporary file in the same folder and a rename: a reader never sees
     half a file and a failed write leaves the old one."""
     path = os.path.abspath(path)
-    folder = os.path.dirname(path)
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".kp-", suffix=".tmp", dir=folder)
     try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+    except OSError as e:
+        raise KeypointError(f"{path}: cannot make its folder ({e.strerror or e})") from None
+    with _fileio.atomic_write(path, error=KeypointError) as f:
+        json.dump(data, f, indent=1)
+        f.write("\n")
 
 
 def _number(v):
