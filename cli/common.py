@@ -120,3 +120,57 @@ class Stopwatch:
         now = time.monotonic()
         self.stages.append((name, now - self._t))
         self._t = now
+
+
+def detector_python(quiet=False):
+    """The detector venv's python (.venv/detect), made from requirements/detect.txt when missing
+    or stale (requirements/ensure_venv.sh: pinned versions, pip only into that venv)."""
+    script = os.path.join(ROOT, "requirements", "ensure_venv.sh")
+    proc = subprocess.run(["bash", script, "detect"], stdout=subprocess.PIPE, stderr=None if not quiet
+                          else subprocess.PIPE, text=True)
+    if proc.returncode != 0:
+        lines = [l for l in (proc.stderr or "").splitlines() if l.startswith("reenact: error:")]
+        raise ReenactError(lines[-1][len("reenact: error:"):].strip() if lines else
+                           f"{script} detect failed (exit {proc.returncode})")
+    return proc.stdout.strip().splitlines()[-1]
+
+
+def parse_roi(text):
+    """'x,y,w,h' (pixels) -> a tuple of 4 ints, for --roi."""
+    try:
+        x, y, w, h = (int(round(float(v))) for v in text.split(","))
+    except ValueError:
+        raise ReenactError(f"--roi {text}: expected x,y,w,h in pixels, e.g. 100,40,120,300") from None
+    if w <= 0 or h <= 0 or x < 0 or y < 0:
+        raise ReenactError(f"--roi {text}: expected x, y >= 0 and a positive width and height")
+    return x, y, w, h
+
+
+def run_detection(video, out, frame_range=None, roi=None, every=1, label="detect"):
+    """core.keypoints.run_detector with a progress line per ~10 % on stderr (a \\r line on a
+    terminal); returns the keypoints dict ("cached" tells whether it ran). Ctrl-C kills the
+    worker and writes nothing."""
+    from reenact.core import keypoints as K
+    python = detector_python()
+    tty = sys.stderr.isatty()
+    step = [0]
+
+    def progress(done, total):
+        pct = 100 * done // max(1, total)
+        if tty:
+            sys.stderr.write(f"\rreenact: {label} frame {done}/{total} ({pct}%)")
+            sys.stderr.flush()
+            if done >= total:
+                sys.stderr.write("\n")
+        elif pct >= step[0] or done >= total:
+            log(f"reenact: {label} frame {done}/{total} ({pct}%)")
+            step[0] = (pct // 10 + 1) * 10
+
+    try:
+        data = K.run_detector(video, out, frame_range=frame_range, roi=roi, python=python,
+                              progress=progress, every=every)
+    except BaseException:
+        if tty and step[0]:
+            sys.stderr.write("\n")
+        raise
+    return data
