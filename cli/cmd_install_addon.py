@@ -2,9 +2,11 @@
 import os
 import subprocess
 
-from cli.common import ADDON_DIR, BLENDER, ReenactError, ensure_built, log
+from cli.common import ADDON_DIR, BLENDER, ReenactError, detector_python, ensure_built, log
 
 ENABLE = ("import bpy, addon_utils; addon_utils.enable('reenact', default_set=True, persistent=True); "
+          "p = bpy.context.preferences.addons['reenact'].preferences; "
+          "p.detector_python = p.detector_python if not {python!r} else {python!r}; "
           "bpy.ops.wm.save_userpref(); import reenact.native as n; print('REENACT_STATUS', n.status())")
 
 
@@ -41,10 +43,18 @@ def run(args):
     env = dict(os.environ)
     if args.scripts_dir:
         env["BLENDER_USER_SCRIPTS"] = args.scripts_dir
-    out = subprocess.run([BLENDER, "-b", "--python-expr", ENABLE], capture_output=True, text=True, env=env)
+    try:  # Detect Joints runs the detector venv's python (made here if missing)
+        python = detector_python()
+    except ReenactError as exc:
+        python = ""
+        log(f"reenact: warning: no joint detector ({exc}); Detect Joints will say what to run")
+    out = subprocess.run([BLENDER, "-b", "--python-expr", ENABLE.format(python=python)],
+                         capture_output=True, text=True, env=env)
     status = [l for l in out.stdout.splitlines() if l.startswith("REENACT_STATUS")]
     if out.returncode != 0 or not status:
         raise ReenactError(f"enabling the add-on failed: {out.stderr.strip().splitlines()[-1:] or out.stdout[-300:]}")
     log(f"reenact: linked {link} -> {ADDON_DIR}")
     log(f"reenact: enabled in Blender ({status[0].split(' ', 1)[1]})")
+    if python:
+        log(f"reenact: Detect Joints runs {python}")
     return 0

@@ -4,18 +4,26 @@
         runs reenact.track_actor in Blender on the artist's saved setup (clip, robot model,
         keyframes, scene constraints), saves the Action into SHOT.blend and the action library.
     ./reenact track --clip VIDEO --alignment ALIGN.json [--constraints FILE] [--range A:B] [--json OUT]
+                    [--detect [--roi x,y,w,h] | --keypoints KP [--keypoints-format reenact|openpose|coco]]
         the same for a shot described by files (format: reenact/core/shot.py), without Blender;
-        writes per-frame poses and 2D joint positions to JSON.
+        writes per-frame poses and 2D joint positions to JSON. --detect runs the joint detector
+        (./reenact detect, cached) over the tracked frames and --keypoints imports a detector's
+        output; either becomes the shot's "keypoints" (evidence at every frame). A shot without a
+        camera gets one estimated from its keyframes' markers, printed.
 """
 import json
 import os
+import shutil
 import sys
+import tempfile
 import time
 import subprocess
 
 from reenact.core import fileio
 
-from cli.common import ROOT, ReenactError, blender_command, blender_env, ensure_built, log
+from cli.common import (ROOT, ReenactError, blender_command, blender_env, ensure_built, log, parse_roi,
+                        run_detection)
+from reenact.core import keypoints as kpfmt
 from reenact.core import shot as shotfmt
 from reenact import native
 from reenact.core import trackjob
@@ -36,6 +44,15 @@ def add_parser(sub):
     p.add_argument("--alignment", metavar="ALIGN.json", help="shot file: camera, keyframes or 2D joint markers")
     p.add_argument("--constraints", metavar="FILE", help="scene constraints JSON, added to the shot's")
     p.add_argument("--json", dest="json_out", metavar="OUT", help="write per-frame poses and 2D joints here")
+    p.add_argument("--detect", action="store_true",
+                   help="run the joint detector on the tracked frames (cached) and use its joints")
+    p.add_argument("--roi", metavar="x,y,w,h", help="with --detect: box around the actor in the first frame")
+    p.add_argument("--keypoints", metavar="KP", help="a detector's joints to use: KP.json, an OpenPose "
+                                                     "folder or a COCO results JSON (--keypoints-format)")
+    p.add_argument("--keypoints-format", choices=("reenact", "openpose", "coco"), default="reenact",
+                   help="what --keypoints is (default: reenact's KP.json)")
+    p.add_argument("--coco-first-image-id", type=int, default=0, metavar="N",
+                   help="COCO image_id of the video's first frame (default 0)")
     return p
 
 
@@ -62,9 +79,14 @@ def _run_files(args):
         raise ReenactError(f"{args.clip}: clip file not found")
     ensure_built(quiet=True)
 
+    if args.detect and args.keypoints:
+        raise ReenactError("give --detect or --keypoints, not both")
+    if args.roi and not args.detect:
+        raise ReenactError("--roi is for --detect (the box the detector starts from)")
+    roi = parse_roi(args.roi) if args.roi else None
     try:
         native.require()
-        trackjob.open_clip(clip_path)
+        video = trackjob.open_clip(clip_path, 1)
     except native.NativeMissing as exc:
         raise ReenactError(str(exc)) from None
     except (RuntimeError, ValueError, IndexError) as exc:
@@ -77,6 +99,17 @@ def _run_files(args):
         rng = shotfmt.parse_range(args.frame_range) if args.frame_range else None
     except shotfmt.ShotError as exc:
         raise ReenactError(str(exc)) from None
+    if args.keypoints or args.detect:
+        shot["keypoints"] = _keypoints(args, clip_path, rng or shot.get("frame_range"), roi,
+                                       (video.width, video.height))
+    if shot.get("keypoints"):
+        kp, size = shot["keypoints"], (video.width, video.height)
+        if kp.get("resolution") and tuple(kp["resolution"]) != size:
+            raise ReenactError(f"{args.keypoints or args.alignment}: keypoints are for "
+                               f"{kp['resolution'][0]}x{kp['resolution'][1]} pixels but the clip is "
+                               f"{size[0]}x{size[1]}")
+        log(f"reenact: keypoints: {sum(1 for j in kp['frames'].values() if j)} frames with joints "
+            f"({(kp.get('detector') or {}).get('name', 'detector')})")
 
     t0 = time.monotonic()
     last = [0.0]
@@ -105,16 +138,54 @@ def _run_files(args):
                "frame_range": [frames[0]["frame"], frames[-1]["frame"]] if frames else None,
                "status": result["status"], "error": result["error"], "warnings": result.get("warnings", []),
                "keyframes": result["keyframes"],
-               "settings": shot["settings"], "seconds": seconds, "frames": frames}
+               "settings": shot["settings"], "seconds": seconds, "frames": frames,
+               "camera_estimate": result.get("camera_estimate"),
+               "keypoints": {k: shot["keypoints"].get(k) for k in ("detector", "settings", "cache_key")}
+               if shot.get("keypoints") else None}
         with fileio.atomic_write(args.json_out) as f:  # a full disk: one line, old file kept
             json.dump(_finite(out), f, indent=1, allow_nan=False)
         summary += f"; wrote {args.json_out}"
     print(f"reenact: {summary}")
+    est = result.get("camera_estimate")
+    if est:
+        print(f"reenact: camera estimated: f = {est['focal_px']:.0f} px, {est['height_m']:.1f} m above "
+              f"the floor, tilt {est['tilt_deg']:.1f} deg, from keyframes "
+              f"{', '.join(str(f) for f in est['keyframes'])}")
     if result["error"]:
         log(f"reenact: warning: {result['error']}")
     for w in result.get("warnings", []):
         log(f"reenact: warning: {w}")
     return 0 if frames and result["status"] in ("ok", "diverged") else 1
+
+
+def _keypoints(args, clip_path, frame_range, roi, size):
+    """The shot's "keypoints" from --detect (the detector over the tracked frames, cached) or
+    --keypoints (a KP.json, an OpenPose folder or a COCO results JSON)."""
+    if args.detect:
+        tmp = tempfile.mkdtemp(prefix="reenact-kp-")
+        try:  # the result stays in the detector's cache; this copy only passes it on
+            data = run_detection(clip_path, os.path.join(tmp, "kp.json"), frame_range, roi)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        log(f"reenact: keypoints {'cached' if data.get('cached') else 'detected'} "
+            f"({data['detector']['name']} {data['detector']['version']})")
+        return data
+    src = args.keypoints
+    if not os.path.exists(src):
+        raise ReenactError(f"{src}: no such keypoints file or folder")
+    try:
+        if args.keypoints_format == "openpose":
+            if not os.path.isdir(src):
+                raise ReenactError(f"{src}: --keypoints-format openpose expects a folder of *_keypoints.json")
+            return kpfmt.import_openpose(src, video=clip_path, resolution=size)
+        if args.keypoints_format == "coco":
+            return kpfmt.import_coco(src, first_image_id=args.coco_first_image_id, video=clip_path,
+                                     resolution=size)
+        if os.path.isdir(src):
+            raise ReenactError(f"{src}: a folder; for OpenPose output add --keypoints-format openpose")
+        return kpfmt.read_keypoints(src)
+    except kpfmt.KeypointError as exc:
+        raise ReenactError(str(exc)) from None
 
 
 def _finite(x):

@@ -26,6 +26,7 @@ _MODULE_NAMES = (
     "blender.props",
     "ops.model",
     "ops.track",
+    "ops.detect",
     "ops.library",
     "ops.schedule",
     "ops.modify",

@@ -29,12 +29,19 @@ class REENACT_AP_preferences(bpy.types.AddonPreferences):
         default=0.05, min=0.001, max=1.0)
     iterations: IntProperty(name="Iterations", description="Gauss-Newton iterations per level",
                             default=4, min=1, max=50)
+    detector_python: StringProperty(
+        name="Detector Python",
+        description="The joint detector's own Python (the project's .venv/detect/bin/python, set by "
+                    "./reenact install-addon); Detect Joints runs it as a subprocess, never inside "
+                    "Blender's Python",
+        subtype='FILE_PATH', default="")
 
     def draw(self, context):
         layout = self.layout
         if not native.available():
             layout.label(text=native.status(), icon='ERROR')
         layout.prop(self, "library_path")
+        layout.prop(self, "detector_python")
         col = layout.column(heading="Tracker defaults")
         col.prop(self, "tracker_mode")
         col.prop(self, "pyramid_levels")

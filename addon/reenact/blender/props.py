@@ -91,9 +91,12 @@ classes = (REENACT_PG_bone_map, REENACT_PG_keyframe, REENACT_PG_scene_constraint
 def register_extra():
     bpy.types.Object.reenact = PointerProperty(type=REENACT_PG_actor)
     bpy.types.WindowManager.reenact_track = PointerProperty(type=REENACT_PG_track_state)
+    # a running Detect Joints: the same three fields
+    bpy.types.WindowManager.reenact_detect = PointerProperty(type=REENACT_PG_track_state)
 
 
 def unregister_extra():
+    del bpy.types.WindowManager.reenact_detect
     del bpy.types.WindowManager.reenact_track
     del bpy.types.Object.reenact
 

@@ -35,6 +35,10 @@ translation in world. Pixels: x right, y down, origin at the image's top-left co
       "markers": [                     # 2D joint positions (Clip Editor tracks named after joints);
         {"frame": 1, "joints": {"left_knee": [412.0, 300.5], ...}}   # aligned into keyframes
       ],
+      "keypoints": "walk_kp.json",     # optional: a 2D joint detector's output (KP.json,
+                                       # core/keypoints.py), relative to this file; the tracker
+                                       # uses it as confidence-weighted evidence at every frame
+                                       # (the add-on puts the dict itself here)
       "constraints": [                 # scene constraints (seed §3.2), see CONSTRAINT_TYPES
         {"type": "floor_contact", "segment": "left_foot", "frames": [5, 14],
          "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}},
@@ -59,6 +63,7 @@ import math
 import os
 
 from . import constraint_kinds
+from . import keypoints as kpfmt
 from .errors import ReenactError
 from .fileio import atomic_write
 import numpy as np
@@ -113,11 +118,24 @@ def load(path, clip=None, constraints_path=None):
         data = dict(data, constraints=list(data.get("constraints") or []) + extra)
     shot = validate(data, path)
     base = os.path.dirname(os.path.abspath(path))
+    if isinstance(shot.get("keypoints"), str):
+        kp_path = os.path.normpath(os.path.join(base, shot["keypoints"]))
+        if not os.path.isfile(kp_path):
+            _fail(path, "keypoints", f"{shot['keypoints']}: no such keypoints file (relative to the shot file)")
+        shot["keypoints"] = load_keypoints(kp_path)
     if clip:
         shot["clip"] = os.path.abspath(clip)
     elif shot.get("clip"):
         shot["clip"] = os.path.normpath(os.path.join(base, shot["clip"]))
     return shot
+
+
+def load_keypoints(path):
+    """A KP.json (core/keypoints.py) for shot["keypoints"]; a bad one is a ShotError naming it."""
+    try:
+        return kpfmt.read_keypoints(path)
+    except kpfmt.KeypointError as exc:
+        raise ShotError(str(exc)) from None
 
 
 def save(path, shot):
@@ -368,6 +386,17 @@ def _validate_rest(src, data, shot, camera):
         shot["markers"].append({
             "frame": _frame(src, f"markers[{i}].frame", m.get("frame")),
             "joints": {str(j): _vector(src, f"markers[{i}].joints.{j}", xy, 2) for j, xy in m["joints"].items()}})
+
+    kp = data.get("keypoints")
+    if isinstance(kp, str):
+        shot["keypoints"] = kp          # a path: load() reads it, relative to the shot file
+    elif isinstance(kp, dict):
+        try:
+            shot["keypoints"] = kpfmt.validate_keypoints(f"{src}: keypoints", kp)
+        except kpfmt.KeypointError as exc:
+            raise ShotError(str(exc)) from None
+    elif kp is not None:
+        _fail(src, "keypoints", "expected the path of a keypoints file (KP.json from ./reenact detect)")
 
     constraints = data.get("constraints") or []
     if not isinstance(constraints, list):

@@ -22,6 +22,7 @@ from mathutils import Vector
 from ..core import trackjob
 from ..blender import armature as om
 from ..blender import library
+from ..blender import clip_tracks
 
 ACTION_PREFIX = "track"
 
@@ -175,10 +176,13 @@ def joint_markers(clip, frame, landmark_names):
 
 
 def all_joint_markers(clip, landmark_names):
-    """[{frame (video), joints}] for every frame that has joint markers."""
+    """[{frame (video), joints}] for every frame that has joint markers: the artist's trusted
+    ones. A detector's marker still where it put it is a detection (clip_tracks.shot_keypoints),
+    not a marker; one the artist moved or added is theirs."""
     frames = {}
     lower = {n.lower(): n for n in landmark_names}
     w, h = clip.size
+    detected = clip_tracks.detections(clip)
     for track in clip.tracking.tracks:
         name = lower.get(track.name.strip().lower())
         if name is None:
@@ -187,6 +191,8 @@ def all_joint_markers(clip, landmark_names):
             if marker.mute:
                 continue
             vf = marker.frame + clip.frame_offset  # clip frames start at 1 with the file
+            if detected and clip_tracks.is_detection(detected, track.name, vf, marker.co):
+                continue
             frames.setdefault(vf, {})[name] = [marker.co[0] * w, (1.0 - marker.co[1]) * h]
     return [{"frame": f, "joints": j} for f, j in sorted(frames.items())]
 
@@ -582,6 +588,8 @@ def shot_from_scene(context, obj, frame_range=None):
             "model": trackjob.model_spec(armature.model_description(obj)),
             "keyframes": keyframes, "markers": markers,
             "constraints": constraints_for_shot(obj, clip),
+            # Detect Joints' / Import Keypoints' tracks: evidence at every frame, not keyframes
+            "keypoints": clip_tracks.shot_keypoints(clip, armature.landmark_names(obj)),
             "settings": {"mode": a.mode, "pyramid_levels": a.pyramid_levels,
                          "points_per_pixel": a.points_per_pixel, "iterations": a.iterations,
                          "interval_start": a.interval_start, "silhouette": a.silhouette}}

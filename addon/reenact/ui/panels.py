@@ -121,6 +121,13 @@ class _AlignPanel(_WorkflowPanel):
         if clip is not None:
             layout.label(text=f"{clip.name}: {clip.size[0]}x{clip.size[1]}, {clip.frame_duration} fr, "
                               f"{clip.fps:.3g} fps", icon='SEQUENCE')
+            row = layout.row(align=True)
+            row.operator("reenact.detect_joints", icon='OUTLINER_OB_ARMATURE')
+            row.operator("reenact.import_keypoints", icon='IMPORT')
+            state = context.window_manager.reenact_detect
+            if state.running or state.status:
+                layout.label(text=f"Detect Joints: {state.status}",
+                             icon='SORTTIME' if state.running else 'INFO')
         obj = props.actor(context)
         if obj is None:
             return
