@@ -158,3 +158,26 @@ def test_shot_keypoints_field_and_bad_keypoints_one_line(tmp_path):
     rc, so, se = reenact("track", "--clip", clip, "--alignment", VTEST_SHOT, "--detect",
                          "--keypoints", str(tmp_path / "missing_kp.json"))
     one_error_line(rc, se, "--detect or --keypoints, not both")
+
+
+def test_detect_ctrl_c_kills_worker_writes_nothing(tmp_path):
+    need_video()
+    if not os.path.isfile(DETECT_PY):
+        pytest.skip(f"no detector venv at {DETECT_PY}: run requirements/ensure_venv.sh detect")
+    import signal
+    cache = tmp_path / "cache"
+    out = tmp_path / "kp.json"
+    p = subprocess.Popen([REENACT, "detect", VIDEO, "--out", str(out)], stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, XDG_CACHE_HOME=str(cache)),
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    lines = []
+    for line in p.stderr:
+        lines.append(line)
+        if "detect frame 2/" in line:
+            os.kill(p.pid, signal.SIGINT)      # what Ctrl-C in the terminal sends
+    assert p.wait() == 130, "".join(lines)
+    assert lines[-1].strip() == "reenact: interrupted"
+    assert not out.exists()
+    assert not any(n.endswith(".json") for n in os.listdir(cache / "reenact" / "keypoints"))
+    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+    assert str(cache) not in ps, "the detector worker is still running"
