@@ -173,7 +173,7 @@ def test_detect_ctrl_c_kills_worker_writes_nothing(tmp_path):
     lines = []
     for line in p.stderr:
         lines.append(line)
-        if "detect frame 2/" in line:
+        if "detect frame 1/" in line:
             os.kill(p.pid, signal.SIGINT)      # what Ctrl-C in the terminal sends
     assert p.wait() == 130, "".join(lines)
     assert lines[-1].strip() == "reenact: interrupted"
