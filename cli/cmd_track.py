@@ -105,7 +105,7 @@ def _run_files(args):
     if shot.get("keypoints"):
         kp, size = shot["keypoints"], (video.width, video.height)
         if kp.get("resolution") and tuple(kp["resolution"]) != size:
-            raise ReenactError(f"{args.keypoints or args.alignment}: keypoints are for "
+            raise ReenactError(f"{args.keypoints or kp.get('path') or args.alignment}: keypoints are for "
                                f"{kp['resolution'][0]}x{kp['resolution'][1]} pixels but the clip is "
                                f"{size[0]}x{size[1]}")
         log(f"reenact: keypoints: {sum(1 for j in kp['frames'].values() if j)} frames with joints "

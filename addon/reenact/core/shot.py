@@ -133,7 +133,7 @@ def load(path, clip=None, constraints_path=None):
 def load_keypoints(path):
     """A KP.json (core/keypoints.py) for shot["keypoints"]; a bad one is a ShotError naming it."""
     try:
-        return kpfmt.read_keypoints(path)
+        return dict(kpfmt.read_keypoints(path), path=path)   # path: for messages naming it
     except kpfmt.KeypointError as exc:
         raise ShotError(str(exc)) from None
 
