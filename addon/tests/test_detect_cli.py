@@ -147,7 +147,7 @@ def test_shot_keypoints_field_and_bad_keypoints_one_line(tmp_path):
     (tmp_path / "missing_kp.json").write_text(json.dumps(
         {"reenact_keypoints": 1, "resolution": [640, 480], "frames": {"3": {"left_knee": [1, 2, 0.5]}}}))
     rc, so, se = reenact("track", "--clip", clip, "--alignment", str(tmp_path / "shot.json"))
-    one_error_line(rc, se, "640x480 pixels but the clip is 768x576")
+    one_error_line(rc, se, "missing_kp.json: keypoints are for 640x480 pixels but the clip is 768x576")
     shot["keypoints"] = 12
     (tmp_path / "shot.json").write_text(json.dumps(shot))
     rc, so, se = reenact("track", "--clip", clip, "--alignment", str(tmp_path / "shot.json"))
@@ -181,3 +181,36 @@ def test_detect_ctrl_c_kills_worker_writes_nothing(tmp_path):
     assert not any(n.endswith(".json") for n in os.listdir(cache / "reenact" / "keypoints"))
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
     assert str(cache) not in ps, "the detector worker is still running"
+
+
+def test_shot_keypoints_path_relative_to_the_shot(tmp_path):
+    from reenact.core import shot as shotfmt
+    (tmp_path / "kp").mkdir()
+    (tmp_path / "kp" / "walk.json").write_text(json.dumps(
+        {"reenact_keypoints": 1, "resolution": [768, 576], "frames": {"2": {"neck": [10, 20, 0.75]}}}))
+    shot = json.load(open(VTEST_SHOT))
+    shot["keypoints"] = "kp/walk.json"
+    (tmp_path / "shot.json").write_text(json.dumps(shot))
+    s = shotfmt.load(str(tmp_path / "shot.json"))
+    assert s["keypoints"]["frames"] == {2: {"neck": [10.0, 20.0, 0.75]}}
+    assert s["keypoints"]["path"] == str(tmp_path / "kp" / "walk.json")
+
+
+def test_keypoint_error_is_a_reenact_error_also_when_loaded_by_path(tmp_path):
+    """The detector worker loads core/keypoints.py by file path: its errors and its atomic write
+    are still the package's (core.errors, core.fileio)."""
+    import importlib.util
+    from reenact.core import errors, keypoints
+    assert issubclass(keypoints.KeypointError, errors.ReenactError)
+    spec = importlib.util.spec_from_file_location("kp_by_path", keypoints.__file__)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert [c.__name__ for c in mod.KeypointError.__mro__[1:3]] == ["ReenactError", "ValueError"]
+    assert mod._fileio.__file__ == os.path.join(os.path.dirname(keypoints.__file__), "fileio.py")
+    mod.write_atomic(str(tmp_path / "a" / "kp.json"), {"x": 1})
+    assert json.load(open(tmp_path / "a" / "kp.json")) == {"x": 1}
+    assert os.listdir(tmp_path / "a") == ["kp.json"]        # no temporary file left
+    (tmp_path / "a" / "isdir.json").mkdir()     # the rename fails: core.fileio's one line
+    with pytest.raises(mod.KeypointError, match=r"isdir\.json: writing failed .* the previous file is unchanged"):
+        mod.write_atomic(str(tmp_path / "a" / "isdir.json"), {"x": 1})
+    assert sorted(os.listdir(tmp_path / "a")) == ["isdir.json", "kp.json"]
