@@ -77,56 +77,119 @@ def world_on_floor(n, d):
     return np.linalg.inv(world_from_cam)
 
 
+def _score_focal(cam, joints_per_key, rms, marker_sigma_px, floor_sigma_m, up_sigma_deg):
+    """Score of one focal from its aligned keyframes (joints in the world `cam` sees)."""
+    up, feet = [], []
+    for joints in joints_per_key:
+        c = {j: _to(cam, p) for j, p in joints.items()}  # into the first keyframe camera's frame
+        a = np.mean([c[j] for j in UP_FROM], axis=0)
+        b = np.mean([c[j] for j in UP_TO], axis=0)
+        up.append((b - a) / np.linalg.norm(b - a))
+        feet.append(np.array([c[j] for j in FEET if j in c]))
+    U = np.array(up)
+    n0 = U.mean(0)
+    n0 /= np.linalg.norm(n0)
+    lowest = np.array([fk[np.argmin(fk @ n0)] for fk in feet])
+    n, d, resid = floor_fit(U, lowest)
+    r = float(np.sqrt(np.mean(np.square(rms))))
+    # the trunks' mean axis against the floor's normal: people stand upright on average. A wrong
+    # focal stretches depth, which keeps the feet on a plane but turns that plane against the
+    # bodies' axis (planes and directions transform differently), so this is what tells focals apart
+    lean = float(np.degrees(np.arccos(np.clip(n0 @ n, -1.0, 1.0))))
+    score = (r / marker_sigma_px) ** 2 + (resid / floor_sigma_m) ** 2
+    if up_sigma_deg:
+        score += (lean / up_sigma_deg) ** 2
+    return dict(score=float(score), rms=r, resid=resid, lean=lean, n=n, d=d)
+
+
+def _height_penalty(height, prior):
+    """Zero inside prior = (low, high) metres, quadratic in log2 distance outside it."""
+    if not prior or height <= 0:
+        return 0.0 if prior is None or height > 0 else 100.0
+    lo, hi = prior
+    x = math.log2(lo / height) if height < lo else math.log2(height / hi) if height > hi else 0.0
+    return x * x
+
+
 def estimate_camera(markers, size, lift, relative=None, focals=None, marker_sigma_px=2.5,
-                    floor_sigma_m=0.03, rounds=2, start=None, foot_height_m=0.0):
+                    floor_sigma_m=0.03, rounds=2, start=None, foot_height_m=0.0,
+                    up_sigma_deg=None, height_prior_m=None, fine_steps=7):
     """markers: per keyframe {joint: (x, y)} pixels. size: (W, H), the principal point at the
-    centre. lift(f, k, cam_from_world) -> ({joint: world xyz}, rms_px): the model aligned to
-    keyframe k's markers seen by a camera with focal f and that pose (for a moving camera, the
-    first keyframe's; relative[k] = cam_k_from_cam_0 carries it to keyframe k). Returns a dict:
-    focal_px, cam_from_world (the first keyframe's), height_m, floor_residual_m, reprojection_px,
-    tilt_deg, roll_deg, scores [[f, score, rms_px, floor_m]], rounds. foot_height_m: how far
-    the model's lowest foot joint stands above the floor at rest (the floor is below the joints)."""
+    centre. lift(f, k, cam_from_world, warm) -> ({joint: world xyz}, rms_px, state): the model
+    aligned to keyframe k's markers seen by a camera with focal f and that pose (for a moving
+    camera, the first keyframe's; relative[k] = cam_k_from_cam_0 carries it to keyframe k).
+    warm is None (a cold start: the lift tries its own starts) or (f_prev, state) from the
+    neighbouring focal, which the lift continues from (continuation along the focal grid: the
+    neighbouring focal's solution is almost this focal's, so the score varies smoothly instead
+    of jumping between local minima). A 3-argument lift(f, k, cam) -> (joints, rms) is called
+    cold at every focal.
+    up_sigma_deg: weight of the keyframes' trunk axes against the floor normal (None: off).
+    height_prior_m: (low, high) camera heights that cost nothing; outside, a weak log penalty.
+    Returns a dict: focal_px, cam_from_world (the first keyframe's), height_m, floor_residual_m,
+    reprojection_px, tilt_deg, roll_deg, scores [[f, score, rms_px, floor_m]], rounds.
+    foot_height_m: how far the model's lowest foot joint stands above the floor at rest (the
+    floor is below the joints)."""
+    import inspect
     K = len(markers)
     if K < 1:
         raise ValueError("camera estimate: no keyframe with markers")
-    rel = [np.eye(4) if relative is None else np.asarray(relative[k], float) for k in range(K)]
-    focals = list(focals or focal_grid(size[0], steps=13))
+    try:
+        warm_lift = len(inspect.signature(lift).parameters) >= 4
+    except (TypeError, ValueError):
+        warm_lift = False
+    focals = sorted(focals or focal_grid(size[0], lens_mm=(18.0, 100.0), steps=13))
     cam = np.asarray(start if start is not None else level_camera(), float)
-    best = None
-    for rnd in range(rounds):
-        if rnd and len(focals) > 2:
-            # later rounds: finer, between the neighbours of the best focal so far
-            step = math.log(focals[1] / focals[0])
-            f0 = best["focal_px"]
-            focals = list(np.exp(np.linspace(math.log(f0) - step, math.log(f0) + step, 7)))
-        scores = []
-        for f in focals:
-            up, feet, rms = [], [], []
+    best, all_scores, lifts = None, [], 0
+
+    def sweep(grid, i0, cam):
+        """Score every focal of grid, cold at grid[i0], then outward warm from the neighbour."""
+        nonlocal lifts
+        out = [None] * len(grid)
+        states = [None] * len(grid)
+        order = [(i0, None)] + [(i, i - 1) for i in range(i0 + 1, len(grid))] + \
+                [(i, i + 1) for i in range(i0 - 1, -1, -1)]
+        for i, j in order:
+            f = grid[i]
+            joints, rms, st = [], [], []
             for k in range(K):
-                joints, err = lift(f, k, cam)
-                rms.append(err)
-                # into the first keyframe camera's frame (lift's world is the one `cam` sees)
-                c = {j: _to(cam, p) for j, p in joints.items()}
-                a = np.mean([c[j] for j in UP_FROM], axis=0)
-                b = np.mean([c[j] for j in UP_TO], axis=0)
-                u = (b - a) / np.linalg.norm(b - a)
-                up.append(u)
-                feet.append(np.array([c[j] for j in FEET if j in c]))
-            U = np.array(up)
-            n0 = U.mean(0)
-            n0 /= np.linalg.norm(n0)
-            lowest = np.array([fk[np.argmin(fk @ n0)] for fk in feet])
-            n, d, resid = floor_fit(U, lowest)
-            r = float(np.sqrt(np.mean(np.square(rms))))
-            score = (r / marker_sigma_px) ** 2 + (resid / floor_sigma_m) ** 2
-            scores.append([float(f), float(score), r, resid, n, d])
-        i = int(np.argmin([s[1] for s in scores]))
-        f, score, r, resid, n, d = scores[i]
-        d -= foot_height_m
-        cam = world_on_floor(n, d)
-        best = dict(focal_px=f, cam_from_world=cam, height_m=-d, floor_residual_m=resid,
-                    reprojection_px=r, scores=(best or {}).get("scores", []) + [s[:4] for s in scores],
+                if warm_lift:
+                    warm = None if j is None else (grid[j], states[j][k])
+                    p, e, s_ = lift(f, k, cam, warm)
+                else:
+                    p, e = lift(f, k, cam)
+                    s_ = None
+                lifts += 1
+                joints.append(p)
+                rms.append(e)
+                st.append(s_)
+            states[i] = st
+            sc = _score_focal(cam, joints, rms, marker_sigma_px, floor_sigma_m, up_sigma_deg)
+            sc["score"] += _height_penalty(-(sc["d"] - foot_height_m), height_prior_m)
+            sc["f"] = float(f)
+            out[i] = sc
+        return out
+
+    grid = list(focals)
+    for rnd in range(rounds):
+        if rnd:
+            # later rounds: finer, between the neighbours of the best focal so far, aligned in
+            # the world found so far (the alignment's upright start then agrees with the floor)
+            step = math.log(focals[1] / focals[0]) if len(focals) > 1 else 0.1
+            f0 = best["focal_px"]
+            grid = list(np.exp(np.linspace(math.log(f0) - step, math.log(f0) + step, fine_steps)))
+            i0 = fine_steps // 2
+        else:
+            i0 = len(grid) // 2
+        scores = sweep(grid, i0, cam)
+        i = int(np.argmin([s["score"] for s in scores]))
+        s = scores[i]
+        d = s["d"] - foot_height_m
+        cam = world_on_floor(s["n"], d)
+        all_scores += [[x["f"], x["score"], x["rms"], x["resid"]] for x in scores]
+        best = dict(focal_px=s["f"], cam_from_world=cam, height_m=-d, floor_residual_m=s["resid"],
+                    reprojection_px=s["rms"], lean_deg=s["lean"], scores=list(all_scores),
                     rounds=rnd + 1)
+    best["lifts"] = lifts
     R = best["cam_from_world"][:3, :3]
     forward = R[2]  # the optical axis in world coordinates
     best["tilt_deg"] = float(math.degrees(math.asin(max(-1.0, min(1.0, forward[2])))))

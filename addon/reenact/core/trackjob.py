@@ -173,12 +173,13 @@ def project_joints(model, cam, pose_native):
 
 # -- alignment from 2D joint markers (seed Fig. 5) -------------------------------------------
 
-def align(model_desc, camera, cam_from_world, markers, init_pose):
+def align(model_desc, camera, cam_from_world, markers, init_pose, turns=6):
     """The 3D pose whose landmarks project onto 2D joint markers ({landmark: [x, y]} pixels),
     by the native Levenberg-Marquardt (align_2d: bone lengths fixed, limits kept, a prior toward
     the start pose). One view leaves depth flips open, so it starts from the armature's pose
     (the artist's rough posing) and, when that does not fit, also from it turned about the
-    vertical in 60-degree steps. Returns (pose dict, RMS error in pixels)."""
+    vertical in 60-degree steps (turns=1: the start pose only, for a warm start). Returns
+    (pose dict, RMS error in pixels)."""
     n = _n()
     model = native_model(model_desc)
     cam = native_camera(camera, cam_from_world)
@@ -191,7 +192,7 @@ def align(model_desc, camera, cam_from_world, markers, init_pose):
     joints = {k: (float(v[0]), float(v[1])) for k, v in markers.items()}
     start = n.clamp_to_limits(model, to_native_pose(model, init_pose))
     best = None
-    for turn in range(6):
+    for turn in range(max(1, min(int(turns), 6))):
         p0 = start.copy()
         if turn:
 
@@ -220,6 +221,33 @@ def align(model_desc, camera, cam_from_world, markers, init_pose):
 
 # -- the camera an artist does not know ------------------------------------------------------
 
+# chosen on the tuning motions of bench/camera_estimate_bench.py (see bench/results/camera_estimate.json)
+CAMERA_ESTIMATE_SETTINGS = dict(up_sigma_deg=3.0, height_prior_m=None)
+
+
+def warm_pose(pose, cam_from_world, ratio):
+    """The pose seen by the same camera with its focal length scaled by ratio: the body moved
+    along the camera rays by that ratio, so its image stays the same (the start of the next
+    focal's alignment in the camera estimate's continuation)."""
+    T = np.asarray(cam_from_world, float)
+    c = T[:3, :3] @ np.asarray(pose["root_translation"], float) + T[:3, 3]
+    w = T[:3, :3].T @ (c * ratio - T[:3, 3])
+    return {"root_translation": [float(x) for x in w], "rotations": dict(pose["rotations"])}
+
+
+def lift_keyframe(desc, model, camera, cam_from_world, keyframe, warm=None):
+    """The camera estimate's lift for one keyframe ({"frame", "joints"}): the model aligned to its
+    markers by a camera (dict) with pose cam_from_world. warm: None (from the rest pose in view,
+    all six turns) or (f_prev, pose at f_prev) (from that pose moved for this focal, one start).
+    Returns ({joint: world xyz}, rms_px, pose)."""
+    if warm is None:
+        init, turns = initial_pose_in_view(desc, camera, keyframe), 6
+    else:
+        init, turns = warm_pose(warm[1], cam_from_world, camera["focal_px"] / warm[0]), 1
+    pose, err = align(desc, camera, cam_from_world, keyframe["joints"], init, turns=turns)
+    names, P = _n().joint_positions(model, to_native_pose(model, pose))
+    return {nm: np.asarray(p, float) for nm, p in zip(names, P)}, err, pose
+
 def estimate_camera(shot, size):
     """A static camera for a shot that gives none: focal length, height and tilt from the 2D
     joint markers of its keyframes, the model's height and the floor under the feet
@@ -238,18 +266,15 @@ def estimate_camera(shot, size):
         return {"focal_px": float(f), "size": [W, H], "principal": [W / 2.0, H / 2.0],
                 "cam_from_world": np.asarray(cfw).tolist(), "cam_from_world_per_frame": {}}
 
-    def lift(f, k, cam0):
+    def lift(f, k, cam0, warm=None):
         camera = camera_dict(f, cam0)
-        init = initial_pose_in_view(desc, camera, marked[k])
-        pose, err = align(desc, camera, cam0, marked[k]["joints"], init)
-        names, P = _n().joint_positions(model, to_native_pose(model, pose))
-        return {nm: np.asarray(p, float) for nm, p in zip(names, P)}, err
+        return lift_keyframe(desc, model, camera, cam0, marked[k], warm)
 
     rest = desc["joints"]
     floor_rest = min(p[2] for p in rest.values())
     lowest = min(min(rest[j][2] for j in CE.FEET if j in rest), 1.0)
     est = CE.estimate_camera([m["joints"] for m in marked], (W, H), lift,
-                             foot_height_m=lowest - floor_rest)
+                             foot_height_m=lowest - floor_rest, **CAMERA_ESTIMATE_SETTINGS)
     camera = camera_dict(est["focal_px"], est["cam_from_world"])
     report = {k: est[k] for k in ("focal_px", "height_m", "tilt_deg", "roll_deg", "floor_residual_m",
                                   "reprojection_px")}
