@@ -96,33 +96,42 @@ def mocap_cases(names):
         yield name, motion
 
 
+def mocap_case(motion, ci, cameras=CAMERAS):
+    """Keyframes, markers, model and true camera of one motion seen by cameras[ci]."""
+    J = motion["joints"]
+    n = motion["rotations"].shape[0]
+    floor_z = BS.floor_height(motion)
+    frames = [int(round(x)) for x in np.linspace(0, n - 1, KEYFRAMES)]
+    # the model at the actor's size (its joint extent): scale is not what is measured here
+    extent = lambda joints: max(v[2] for v in joints.values()) - min(v[2] for v in joints.values())
+    h = 1.75 * extent(motion["rest"]) / extent(TJ.standard_joints(1.75))
+    desc = TJ.model_from_joints(TJ.standard_joints(h))
+    dist, az, el, f = cameras[ci]
+    cam = BS.choose_camera(np.stack([J[j] for j in J], 1), az, el, dist, f * 36.0 / W, W, H)
+    cam["cx"], cam["cy"] = W / 2.0, H / 2.0
+    markers = BS.joint_markers(J, cam, frames, NOISE_PX, seed=ci)
+    h_true, tilt_true = camera_truth(cam["cam_from_world"][0], floor_z)
+    return dict(frames=frames, markers=markers, desc=desc, focal_px=f, height_m=h_true,
+                tilt_deg=tilt_true, distance_m=dist, azimuth_deg=az, elevation_deg=el)
+
+
 def run_mocap(names, methods, old, cameras, old_cases=None):
     rows = []
     for mi, (name, motion) in enumerate(mocap_cases(names)):
-        J = motion["joints"]
-        n = motion["rotations"].shape[0]
-        floor_z = BS.floor_height(motion)
-        frames = [int(round(x)) for x in np.linspace(0, n - 1, KEYFRAMES)]
-        # the model at the actor's size (its joint extent): scale is not what is measured here
-        extent = lambda joints: max(v[2] for v in joints.values()) - min(v[2] for v in joints.values())
-        h = 1.75 * extent(motion["rest"]) / extent(TJ.standard_joints(1.75))
-        desc = TJ.model_from_joints(TJ.standard_joints(h))
-        allj = np.stack([J[j] for j in J], 1)
-        for ci, (dist, az, el, f) in enumerate(cameras):
-            cam = BS.choose_camera(allj, az, el, dist, f * 36.0 / W, W, H)
-            cam["cx"], cam["cy"] = W / 2.0, H / 2.0
-            markers = BS.joint_markers(J, cam, frames, NOISE_PX, seed=ci)
-            h_true, tilt_true = camera_truth(cam["cam_from_world"][0], floor_z)
+        for ci in range(len(cameras)):
+            c = mocap_case(motion, ci, cameras)
+            f, h_true, tilt_true = c["focal_px"], c["height_m"], c["tilt_deg"]
             for method in methods:
                 if method == "old" and old_cases is not None and (mi, ci) not in old_cases:
                     continue  # the old method takes minutes: only on the cases asked for
                 try:
-                    est, sec = estimate(method, markers, frames, desc, (W, H), old)
+                    est, sec = estimate(method, c["markers"], c["frames"], c["desc"], (W, H), old)
                 except ValueError as exc:
                     rows.append(dict(motion=name, camera=ci, method=method, error=str(exc)))
                     continue
-                row = dict(motion=name, camera=ci, method=method, distance_m=dist, azimuth_deg=az,
-                           elevation_deg=el, focal_true_px=f, focal_px=est["focal_px"],
+                row = dict(motion=name, camera=ci, method=method, distance_m=c["distance_m"],
+                           azimuth_deg=c["azimuth_deg"], elevation_deg=c["elevation_deg"],
+                           focal_true_px=f, focal_px=est["focal_px"],
                            focal_err_pct=100.0 * (est["focal_px"] - f) / f,
                            height_true_m=h_true, height_m=est["height_m"],
                            height_err_m=est["height_m"] - h_true, tilt_true_deg=tilt_true,
@@ -177,6 +186,8 @@ def main():
     p.add_argument("--set", choices=("tuning", "judging", "all", "none"), default="judging")
     p.add_argument("--cameras", default=None, help="comma list of camera indices (default all)")
     p.add_argument("--no-vtest", action="store_true")
+    p.add_argument("--motions", default=None, help="comma list of motion names (instead of --set)")
+    p.add_argument("--rounds", type=int, default=None, help="rounds of the new method (default: the product's)")
     p.add_argument("--old-cases", default=None,
                    help="motion:camera index pairs (e.g. 0:0,1:2) to run the old method on (default all)")
     p.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "camera_estimate.json"))
@@ -186,6 +197,10 @@ def main():
     cams = CAMERAS if a.cameras is None else [CAMERAS[int(i)] for i in a.cameras.split(",")]
     names = {"tuning": TUNING, "judging": JUDGING, "all": TUNING + JUDGING, "none": ()}[a.set]
     old_cases = None if a.old_cases is None else {tuple(int(x) for x in c.split(":")) for c in a.old_cases.split(",")}
+    if a.motions:
+        names = tuple(a.motions.split(","))
+    if a.rounds:
+        TJ.CAMERA_ESTIMATE_SETTINGS["rounds"] = a.rounds
     rows = run_mocap(names, methods, old, cams, old_cases)
     data = dict(command=" ".join(sys.argv), noise_px=NOISE_PX, keyframes=KEYFRAMES, size=[W, H],
                 cameras=[dict(distance_m=c[0], azimuth_deg=c[1], elevation_deg=c[2], focal_px=c[3]) for c in cams],

@@ -97,3 +97,31 @@ def test_world_on_floor_puts_the_floor_at_zero():
     world = np.linalg.inv(cam) @ np.append(p, 1.0)
     assert abs(world[2]) < 1e-9
     assert np.isclose(np.linalg.inv(cam)[2, 3], 1.5)      # the camera 1.5 m above it
+
+
+# -- projected mocap through the product's lift (trackjob.align), as bench/camera_estimate_bench.py
+
+JUDGING_CASE = ("bandai_dataset-1_walk_normal_001", 1)  # (motion, camera index of the bench)
+
+
+def test_focal_and_tilt_of_projected_mocap_through_the_product_lift(shared_data):
+    """A judging case of the bench: focal within 15 %, tilt within 3 deg. The old method (commit
+    0b520da: independent six-turn alignments at every focal) misses it (bench/results/
+    camera_estimate.json). Run time: 20 focals x 4 keyframes warm aligns plus six starts at the
+    first focal of each round; an align_2d takes 0.2-0.6 s on the loaded 2-core machine, so the
+    estimate needs about 32 x 4 x 0.6 = 77 s at worst; 240 s leaves room for load, the old
+    method's 6 x 20 x 4 starts (about 290 s) would not fit."""
+    import time
+    from bench import camera_estimate_bench as B
+    from reenact.core import trackjob as TJ
+    name, ci = JUDGING_CASE
+    motion = next(m for _, m in B.mocap_cases([name]))
+    c = B.mocap_case(motion, ci)
+    t = time.time()
+    est, _ = B.estimate("new", c["markers"], c["frames"], c["desc"], (B.W, B.H), None)
+    seconds = time.time() - t
+    assert abs(est["focal_px"] - c["focal_px"]) / c["focal_px"] < 0.15
+    assert abs(est["tilt_deg"] - c["tilt_deg"]) < 3.0
+    assert est["lifts"] == (13 + 7) * len(c["frames"])
+    assert seconds < 240.0
+    assert TJ.CAMERA_ESTIMATE_SETTINGS["up_sigma_deg"]

@@ -1,17 +1,21 @@
 """The camera of footage whose camera nobody wrote down: focal length, height above the floor,
 tilt and roll, from the 2D joint markers of a few keyframes (numpy only, no bpy).
 
-Method: a 1-D search over the focal length. For each focal f the caller's `lift` aligns the
-robot model to each keyframe's markers (the Clip Editor's align_2d path: bone lengths fixed), which
-places the model in 3D in front of the camera; that is a PnP-style fit of the model's joints to
-the markers, with the articulation free. Each focal is scored by
-  - the markers' reprojection error (px), against the marker noise, and
+Method: a 1-D search over the focal length (18-100 mm equivalent lenses). For each focal f the
+caller's `lift` aligns the robot model to each keyframe's markers (the Clip Editor's align_2d path:
+bone lengths fixed), which places the model in 3D in front of the camera. The focals are swept by
+continuation: the first is aligned from the lift's own starts (six turns about the vertical), every
+other from its neighbour's solution, so the score is a smooth curve instead of one local minimum
+per focal. Each focal is scored by
+  - the markers' reprojection error (px), against the marker noise,
   - the feet-on-floor residual: the lowest foot point of every keyframe must lie on one plane
-    whose normal is the body's mean up direction (metres, against 3 cm),
+    (metres, against 3 cm), and
+  - the angle between that plane's normal and the bodies' mean up axis (up_sigma_deg): a wrong
+    focal stretches depth, which keeps the feet on a plane but turns it against the bodies,
 and the best focal gives the floor plane in the first keyframe camera's frame: the world is
 built on it (z up, the floor at z = 0, the origin under the camera, x along the camera's x).
-Two rounds: the second aligns in the world found by the first, so the alignment's prior toward
-an upright start pose agrees with the floor.
+Later rounds align in the world found so far (the alignment's prior toward an upright start then
+agrees with the floor); the last one is finer, around the best focal.
 
 One view cannot tell scale: the model's height is the caller's (an assumed or measured actor
 height); a larger actor would give the same fit with everything farther away.
@@ -95,7 +99,13 @@ def _score_focal(cam, joints_per_key, rms, marker_sigma_px, floor_sigma_m, up_si
     # the trunks' mean axis against the floor's normal: people stand upright on average. A wrong
     # focal stretches depth, which keeps the feet on a plane but turns that plane against the
     # bodies' axis (planes and directions transform differently), so this is what tells focals apart
-    lean = float(np.degrees(np.arccos(np.clip(n0 @ n, -1.0, 1.0))))
+    # (the feet's own plane even where floor_fit falls back on the bodies' axis: that fallback is
+    # the disagreement to score)
+    lean = 0.0
+    c = lowest - lowest.mean(0)
+    if len(c) >= 3 and np.sqrt(((c - np.outer(c @ n0, n0)) ** 2).sum(1)).max() > 0.5:
+        m = np.linalg.svd(c)[2][2]
+        lean = float(np.degrees(np.arccos(min(1.0, abs(float(m @ n0))))))
     score = (r / marker_sigma_px) ** 2 + (resid / floor_sigma_m) ** 2
     if up_sigma_deg:
         score += (lean / up_sigma_deg) ** 2
@@ -171,8 +181,12 @@ def estimate_camera(markers, size, lift, relative=None, focals=None, marker_sigm
 
     grid = list(focals)
     for rnd in range(rounds):
-        if rnd:
-            # later rounds: finer, between the neighbours of the best focal so far, aligned in
+        if rnd and rnd < rounds - 1:
+            # middle rounds: the whole grid again, aligned in the world found so far (the
+            # alignment's prior toward its upright start otherwise pulls the tilt toward level)
+            grid, i0 = list(focals), int(np.argmin([abs(math.log(g / best["focal_px"])) for g in focals]))
+        elif rnd:
+            # the last round: finer, between the neighbours of the best focal so far, aligned in
             # the world found so far (the alignment's upright start then agrees with the floor)
             step = math.log(focals[1] / focals[0]) if len(focals) > 1 else 0.1
             f0 = best["focal_px"]
