@@ -101,7 +101,7 @@ def test_world_on_floor_puts_the_floor_at_zero():
 
 # -- projected mocap through the product's lift (trackjob.align), as bench/camera_estimate_bench.py
 
-JUDGING_CASE = ("bandai_dataset-1_walk_normal_001", 1)  # (motion, camera index of the bench)
+JUDGING_CASE = ("bandai_dataset-1_kick_normal_001", 1)  # (motion, camera index of the bench)
 
 
 def test_focal_and_tilt_of_projected_mocap_through_the_product_lift(shared_data):
