@@ -105,9 +105,9 @@ JUDGING_CASE = ("bandai_dataset-1_kick_normal_001", 1)  # (motion, camera index 
 
 
 def test_focal_and_tilt_of_projected_mocap_through_the_product_lift(shared_data):
-    """A judging case of the bench: focal within 15 %, tilt within 3 deg. The old method (commit
-    0b520da: independent six-turn alignments at every focal) misses it (bench/results/
-    camera_estimate.json). Run time: 20 focals x 4 keyframes warm aligns plus six starts at the
+    """A judging case of the bench: focal within 15 %, tilt within 3 deg. NOT a before/after
+    test: the old method (commit 0b520da) also passes this case (bench/results/
+    camera_estimate_old_kick.json), and the new one fails most other cases. Run time: 20 focals x 4 keyframes warm aligns plus six starts at the
     first focal of each round; an align_2d takes 0.2-0.6 s on the loaded 2-core machine, so the
     estimate needs about 32 x 4 x 0.6 = 77 s at worst; 240 s leaves room for load, the old
     method's 6 x 20 x 4 starts (about 290 s) would not fit."""
