@@ -168,6 +168,39 @@ JointTrack2D joint_track_arg(const Model& m, const py::handle& obj, std::size_t 
   return t;
 }
 
+// A keypoint network's joints: as joint_track_arg plus 'confidence' (K,) in [0, 1]; the
+// left/right partners are paired by their names (left_X <-> right_X).
+std::vector<JointTrack2D> detections_arg(const Model& m, const py::object& seq) {
+  std::vector<JointTrack2D> out;
+  std::vector<std::string> names;
+  std::size_t i = 0;
+  for (const py::handle& obj : seq.cast<py::sequence>()) {
+    const std::string who = "detections[" + std::to_string(i) + "]";
+    JointTrack2D t = joint_track_arg(m, obj, i++);
+    py::dict d = obj.cast<py::dict>();
+    if (d.contains("confidence")) {
+      const std::vector<int> frames = d["frames"].cast<std::vector<int>>();
+      Array C = array_arg(d["confidence"], who + "['confidence']", {py::ssize_t(frames.size())}, "(K,) matching frames");
+      for (std::size_t k = 0; k < frames.size(); ++k) {
+        const double c = C.at(k);
+        if (!(c >= 0 && c <= 1)) throw py::value_error(who + "['confidence'] must be in [0, 1]");
+        t.confidence[frames[k]] = c;
+      }
+    }
+    names.push_back(py::isinstance<py::str>(d["point"]) ? d["point"].cast<std::string>() : std::string());
+    out.push_back(std::move(t));
+  }
+  auto other = [](const std::string& n) {
+    if (n.rfind("left_", 0) == 0) return "right_" + n.substr(5);
+    if (n.rfind("right_", 0) == 0) return "left_" + n.substr(6);
+    return std::string();
+  };
+  for (std::size_t a = 0; a < names.size(); ++a)
+    for (std::size_t b = 0; b < names.size(); ++b)
+      if (a != b && !names[a].empty() && other(names[a]) == names[b]) out[a].mirror = int(b);
+  return out;
+}
+
 }  // namespace
 
 void wrap_track(py::module_& m) {
@@ -177,7 +210,8 @@ void wrap_track(py::module_& m) {
   m.def("track",
         [](const Model& model, Clip& clip, const py::object& cameras, const py::dict& keyframes,
            const py::object& scene_constraints, const py::object& joint_tracks, const py::object& settings,
-           int first_frame, int last_frame, const py::object& progress, const py::object& silhouette) {
+           int first_frame, int last_frame, const py::object& progress, const py::object& silhouette,
+           const py::object& detections) {
           TrackInput in;
           in.model = &model;
           in.clip = &clip;
@@ -199,6 +233,7 @@ void wrap_track(py::module_& m) {
             std::size_t i = 0;
             for (const py::handle& t : joint_tracks.cast<py::sequence>()) in.joint_tracks.push_back(joint_track_arg(model, t, i++));
           }
+          if (!detections.is_none()) in.detections = detections_arg(model, detections);
           in.first_frame = first_frame;
           in.last_frame = last_frame;
           const TrackSettings s = settings_arg(settings);
@@ -247,7 +282,7 @@ void wrap_track(py::module_& m) {
         py::arg("model"), py::arg("clip"), py::arg("cameras"), py::arg("keyframes"),
         py::arg("scene_constraints") = py::none(), py::arg("joint_tracks") = py::none(),
         py::arg("settings") = py::none(), py::arg("first_frame") = -1, py::arg("last_frame") = -1,
-        py::arg("progress") = py::none(), py::arg("silhouette") = py::none(),
+        py::arg("progress") = py::none(), py::arg("silhouette") = py::none(), py::arg("detections") = py::none(),
         "Track the model through the clip. See /work/notes/API.md (tracker) for the arguments and the "
         "returned dict {first_frame, poses (F, 3+4n), solved, residual, confidence, points, frames_done, "
         "status, error, warnings}.");

@@ -25,10 +25,22 @@ FrameTracker::FrameTracker(const Model& model, const TrackSettings& settings)
 }
 
 
+namespace {
+
+// Mean w |grad|^2 over the weighted points: what one photometric point is worth.
+double mean_strength(const VecX& ex, const VecX& ey, const VecX& w, int n) {
+  double s = 0, sw = 0;
+  for (int i = 0; i < n; ++i) s += w[i] * (ex[i] * ex[i] + ey[i] * ey[i]), sw += w[i];
+  return sw > 0 ? s / sw : 0.0;
+}
+
+}  // namespace
+
 FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid& dst, const Camera& cam_src,
                                      const Camera& cam_dst, const Pose& pose_src, int frame_src, int frame_dst,
                                      const Pose* prev, const std::vector<SceneConstraint>& cons,
-                                     const std::vector<JointTrack2D>& tracks) {
+                                     const std::vector<JointTrack2D>& tracks,
+                                     const std::vector<JointTrack2D>* detections) {
   const int nv = model_.nv;
   const int dir = frame_dst > frame_src ? 1 : -1;
   forward_kinematics(model_, data_src_, pose_src);
@@ -83,6 +95,17 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
     VecX delta_best;
     MatX H_best;
     VecX g_best;
+    // Detections: labels decided on the pose this level starts from; their weight unit (the
+    // photometric strength per point) fixed at the level's first iteration so costs compare.
+    const bool with_dets = detections && !detections->empty();
+    std::vector<int> det_source;
+    if (with_dets) {
+      forward_kinematics(model_, data_cur_, cur);
+      det_source = resolve_detection_labels(model_, data_cur_, cam_dst, *detections, frame_dst, s_);
+    }
+    double det_unit = -1;
+    MatX Hd;
+    VecX gd;
     const int iters = std::max(1, iters_ > 0 ? iters_ : s_.iterations);
     for (int it = 0; it <= iters; ++it) {
       forward_kinematics(model_, data_cur_, cur);
@@ -111,7 +134,14 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
       } else {
         loss.reweigh(r_, n, w_);
       }
-      const double cost = loss.total_cost(r_, n, valid);
+      double cost = loss.total_cost(r_, n, valid);
+      if (with_dets) {
+        if (det_unit < 0) det_unit = mean_strength(ex_, ey_, w_, n);
+        Hd = MatX::Zero(nv, nv);
+        gd = VecX::Zero(nv);
+        cost += add_detection_rows(model_, data_cur_, cd, Id.scale, *detections, det_source, frame_dst, s_, det_unit,
+                                   Hd, gd);
+      }
       if (cost > cost_best && it > 0 && !constrained) {
         // Step rejected: back to the best pose, more damping, re-solve the stored system.
         cur = best;
@@ -174,6 +204,7 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
         H.noalias() += wj * P.transpose() * P;
         g.noalias() += wj * P.transpose() * e;
       }
+      if (with_dets) H += Hd, g += gd;
       // Scene constraints on the destination pose.
       constraint_rows(model_, data_cur_, cons, frame_dst, dir, &data_src_, prev ? &data_prev_ : nullptr, rows);
       int hard = 0;

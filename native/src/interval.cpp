@@ -373,6 +373,8 @@ struct LevelTerms {
   std::vector<OutlineTerm> outline;
   double outline_weight = -1;  // an outline row weighs like a photometric row
   double level_diag = -1;      // the photometric scale the other terms' weights use
+  DetectionLabels det;         // the detections' labels per frame, decided as the level starts
+  double det_unit = 0;         // ...and what one photometric point is worth there
 
   explicit LevelTerms(int M) : pairs(M - 1), anchors_a(M), anchors_b(M), outline(M) {}
 };
@@ -599,6 +601,35 @@ void add_joint_track_terms(const Interval& iv, const LevelTerms& lv, const Itera
   }
 }
 
+// 2D detections (a keypoint network; detections.hpp): robust, confidence-weighted rows per
+// frame. Their left/right labels are decided on the iterate the level starts from, then held
+// for the level (the cost the steps are judged by stays one function). One detection weighs like
+// detection_weight sample points of the level's mean pair gradient strength (fixed per level).
+void add_detection_terms(const Interval& iv, LevelTerms& lv, const Iterate& q, NormalEquations& eq) {
+  const std::vector<JointTrack2D>& dets = iv.in.detections;
+  if (dets.empty()) return;
+  if (lv.det.level != q.L) {
+    lv.det = DetectionLabels();
+    lv.det.level = q.L;
+    for (int i = 0; i < iv.M; ++i)
+      lv.det.source.push_back(resolve_detection_labels(iv.model(), q.data[i], iv.in.camera(iv.a + i), dets, iv.a + i,
+                                                       iv.s, &lv.det.swapped, &lv.det.dropped));
+    double wg2 = 0, sw = 0;
+    for (const PairTerm& P : lv.pairs)
+      for (int k = 0; k < int(P.r.size()); ++k) {
+        wg2 += P.w[k] * 0.25 * (std::pow(P.gx0[k] + P.gx1[k], 2) + std::pow(P.gy0[k] + P.gy1[k], 2));
+        sw += P.w[k];
+      }
+    lv.det_unit = sw > 0 ? wg2 / sw : 0.0;
+  }
+  for (int i = 0; i < iv.M; ++i) {
+    const ImageLevel& Lv = level_of(*iv.in.clip, iv.a + i, q.L);
+    const Camera cl = level_camera(iv.in.camera(iv.a + i), Lv.scale);
+    eq.cost += add_detection_rows(iv.model(), q.data[i], cl, Lv.scale, dets, lv.det.source[i], iv.a + i, iv.s,
+                                  lv.det_unit, eq.B[0][i], eq.g[i]);
+  }
+}
+
 // Keyframes: the interval's ends pulled onto Ka and Kb (hard: very stiff, then set exactly).
 void add_keyframe_terms(const Interval& iv, const Iterate& q, NormalEquations& eq) {
   const bool hard = iv.s.keyframe_weight <= 0;
@@ -623,6 +654,7 @@ bool accumulate_terms(const Interval& iv, LevelTerms& lv, Iterate& q, NormalEqua
   add_smoothness_term(iv, q, eq);
   add_scene_constraint_terms(iv, q, eq);
   add_joint_track_terms(iv, lv, q, eq);
+  add_detection_terms(iv, lv, q, eq);
   add_keyframe_terms(iv, q, eq);
   return true;
 }

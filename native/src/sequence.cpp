@@ -103,7 +103,8 @@ Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracke
       auto src = clip.frame(f);
       auto dst = clip.frame(g);
       est = tracker.estimate(*src, *dst, in.camera(f), in.camera(g), poses.back(), f, g,
-                             have_prev ? &prev_pose : nullptr, in.scene_constraints, in.joint_tracks);
+                             have_prev ? &prev_pose : nullptr, in.scene_constraints, in.joint_tracks,
+                             &in.detections);
     } catch (const std::exception& e) {
       st.failed_frame = g;
       st.error = e.what();

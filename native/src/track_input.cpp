@@ -89,6 +89,16 @@ std::vector<SettingField> make_fields() {
                        "one outline point ~ this many photometric points of mean strength (with a silhouette clip)"));
   f.push_back(integer("silhouette_points", &S::silhouette_points, 8, "outline points per frame"));
   f.push_back(positive("joint_track_sigma", &S::joint_track_sigma, "2D joint track uncertainty, pixels"));
+  f.push_back(at_least("detection_weight", &S::detection_weight, 0,
+                       "one confident 2D detection ~ this many sample points (a keypoint network's joints)"));
+  f.push_back(positive("detection_sigma", &S::detection_sigma,
+                       "2D detection noise, pixels of the pyramid level (Tukey cutoff 4.685 x this)"));
+  f.push_back(real("detection_min_confidence", &S::detection_min_confidence, 0, 1, false,
+                       "detections below this confidence are ignored; above, weight = confidence"));
+  SettingField robust = integer("detection_robust", &S::detection_robust, 0,
+                                "1: Tukey loss on the detections' pixel error (outliers rejected); 0: plain quadratic");
+  robust.hi = 1;
+  f.push_back(robust);
   f.push_back(positive("divergence_factor", &S::divergence_factor,
                        "divergence: a residual above this multiple of the running median (and above 0.08)"));
   f.push_back(positive("max_root_step", &S::max_root_step,
@@ -213,6 +223,12 @@ void validate(const TrackInput& in, const TrackSettings& s) {
   for (const JointTrack2D& t : in.joint_tracks)
     if (t.segment < 0 || t.segment >= int(in.model->size()))
       throw std::invalid_argument("track: joint track on segment " + std::to_string(t.segment) + " not in the model");
+  for (const JointTrack2D& t : in.detections) {
+    if (t.segment < 0 || t.segment >= int(in.model->size()))
+      throw std::invalid_argument("track: detection track on segment " + std::to_string(t.segment) + " not in the model");
+    if (t.mirror >= int(in.detections.size()))
+      throw std::invalid_argument("track: detection track's mirror index is out of range");
+  }
   if (in.silhouette) {
     if (in.silhouette->plate().empty())
       throw std::invalid_argument("track: the silhouette clip must be opened in foreground mode");

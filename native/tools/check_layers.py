@@ -24,6 +24,7 @@ LAYERS = [
     ["robust_loss", "scene_constraints"],  # Tukey loss | eq. 14 rows and the KKT solve
     ["align"],                             # 2D joints -> pose at one frame (beside the tracker)
     ["track_input"],                       # TrackSettings (one field table), TrackInput, checks
+    ["detections"],                        # 2D detections: confidence, robust loss, left/right swaps
     ["frame_tracker"],                     # per-frame estimate (eq. 8, coarse to fine)
     ["sequence"],                          # track_sequence: frame after frame, divergence
     ["interval"],                          # keyframe intervals: full (steps, cost terms) / paper

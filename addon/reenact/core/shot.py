@@ -59,6 +59,7 @@ import math
 import os
 
 from . import constraint_kinds
+from . import keypoints as KP
 from .errors import ReenactError
 from .fileio import atomic_write
 import numpy as np
@@ -405,8 +406,15 @@ def _validate_rest(src, data, shot, camera):
         settings["tracker"] = dict(tracker)
     shot["settings"] = settings
 
-    if not shot["keyframes"] and not shot["markers"]:
-        _fail(src, "keyframes", "the shot needs at least one keyframe pose or one frame of 2D joint markers")
+    if data.get("keypoints") is not None:
+        # a keypoint network's joints (core.keypoints dict): the tracker's detections
+        try:
+            shot["keypoints"] = KP.validate_keypoints(f"{src}: keypoints", data["keypoints"])
+        except KP.KeypointError as exc:
+            raise ShotError(str(exc)) from None
+    if not shot["keyframes"] and not shot["markers"] and "keypoints" not in shot:
+        _fail(src, "keyframes", "the shot needs at least one keyframe pose, one frame of 2D joint markers "
+              "or a keypoint network's joints (keypoints)")
     return shot
 
 

@@ -312,13 +312,14 @@ def shot_cameras(shot, camera, frame_count):
 
 
 def run_tracker(model, clip, cameras, keyframe_poses, settings, first_frame, last_frame,
-                scene_constraints=None, joint_tracks=None, progress=None, silhouette=None):
+                scene_constraints=None, joint_tracks=None, progress=None, silhouette=None, detections=None):
     """THE call of the native tracker (seed §2.2-3) in the product: prepared native model, clip,
     camera(s) and keyframe poses ({0-based frame: Pose or pose array}), 0-based frame range.
     Returns the native result dict (poses, solved, residual, points, confidence, status, ...)."""
     return _n().track(model, clip, cameras, keyframe_poses, scene_constraints=scene_constraints or None,
                       joint_tracks=joint_tracks or None, settings=settings, first_frame=first_frame,
-                      last_frame=last_frame, progress=progress, silhouette=silhouette)
+                      last_frame=last_frame, progress=progress, silhouette=silhouette,
+                      detections=detections or None)
 
 
 def video_frames_in(message):
@@ -340,13 +341,29 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     clip = open_clip(shot.get("clip"), levels, crop)
     model = native_model(shot["model"])
     camera_report = None
+    kp = shot.get("keypoints")
+    min_conf = float(settings["detection_min_confidence"])
     if shot.get("camera") is None:
-        if progress is not None:
-            progress(0.0, "estimating the camera from the keyframes' markers")
         full = open_clip(shot.get("clip"), 1) if crop else clip  # the video's own size
-        camera, camera_report = estimate_camera(shot, (full.width, full.height))
+        marked = [m for m in shot["markers"] if len(m["joints"]) >= MIN_ALIGN_MARKERS]
+        if not marked and kp and not shot["keyframes"]:
+            # no markers: the camera from the detector's confident joints at several frames
+            if progress is not None:
+                progress(0.0, "estimating the camera from the detected joints")
+            lo, hi = video_range or shot.get("frame_range") or (1, clip.frame_count)
+            camera, camera_report = estimate_camera(
+                dict(shot, markers=detection_markers(kp, model.landmark_names, lo, hi, min_conf)),
+                (full.width, full.height))
+            camera_report["from_detections"] = True
+        else:
+            if progress is not None:
+                progress(0.0, "estimating the camera from the keyframes' markers")
+            camera, camera_report = estimate_camera(shot, (full.width, full.height))
         shot = dict(shot, camera=camera)
     keyframes = keyframes_with_markers(shot, describe_spec(shot["model"]), progress)
+    if not keyframes and kp:
+        f0 = (video_range or shot.get("frame_range") or (first_detected_frame(kp),))[0]
+        keyframes = [keyframe_from_detections(shot, kp, f0, model.landmark_names, min_conf, progress)]
     if not keyframes:
         raise ValueError("the shot has no keyframe pose and no frame with enough joint markers")
     first, last = video_range or shot.get("frame_range") or (keyframes[0]["frame"], clip.frame_count)
@@ -374,11 +391,10 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         if name in model.landmark_names and len(obs) >= 1:
             joint_tracks.append({"point": name, "frames": np.array([f for f, _ in obs], dtype=np.int32),
                                  "pixels": np.array([xy for _, xy in obs], float)})
-    if shot.get("keypoints"):
-        joint_tracks += detection_tracks(shot["keypoints"], model.landmark_names, first, last)
+    detections = detection_tracks(kp, model.landmark_names, first, last) if kp else []
     if crop:  # the tracker sees the crop's pixels (pixel centres at integers)
         (x0, y0, _w, _h), sc = crop["rect"], crop["scale"]
-        for t in joint_tracks:
+        for t in joint_tracks + detections:
             t["pixels"] = (np.asarray(t["pixels"], float) - [x0, y0] + 0.5) * sc - 0.5
     total = last - first + 1
     seen = set()
@@ -401,7 +417,8 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         silhouette = open_clip(shot["clip"], levels, crop, foreground=True)
     out = run_tracker(model, clip, cameras, {k["frame"] - 1: to_native_pose(model, k) for k in inside},
                       settings, first - 1, last - 1, scene_constraints=native_constraints(shot, inside),
-                      joint_tracks=joint_tracks, progress=on_frame, silhouette=silhouette)
+                      joint_tracks=joint_tracks, progress=on_frame, silhouette=silhouette,
+                      detections=detections)
     frames = []
     poses = np.asarray(out["poses"], float)
     names = model.segment_names
@@ -424,21 +441,63 @@ def track(shot, video_range=None, progress=None, stop_after=0):
             "camera": shot["camera"], "camera_estimate": camera_report}
 
 
-def detection_tracks(keypoints, landmarks, first, last, threshold=0.5):
-    """A keypoint detector's joints (core.keypoints dict) as 2D evidence for the tracker: one
-    track per joint over the frames where the detector is confident."""
+def detection_tracks(keypoints, landmarks, first, last):
+    """A keypoint detector's joints (core.keypoints dict) as the tracker's detections (native
+    track(detections=...)): one track per joint with its confidence per frame; which count, and
+    how much, is the tracker's settings' (detection_min_confidence, detection_weight)."""
     per = {}
     for f, joints in keypoints["frames"].items():
         f = int(f)
         if not first <= f <= last:
             continue
         for name, (x, y, c) in joints.items():
-            if name in landmarks and c >= threshold:
+            if name in landmarks and c > 0:
                 per.setdefault(name, []).append((f - 1, (x, y), c))
     return [{"point": name, "frames": np.array([f for f, _, _ in obs], dtype=np.int32),
              "pixels": np.array([xy for _, xy, _ in obs], float),
              "confidence": np.array([c for _, _, c in obs], float)}
             for name, obs in sorted(per.items())]
+
+
+def confident_joints(keypoints, frame, landmarks, min_conf):
+    """{joint: [x, y]} of the model's joints the detector gives at `frame` with confidence."""
+    js = keypoints["frames"].get(str(frame)) or keypoints["frames"].get(frame) or {}
+    return {k: [float(v[0]), float(v[1])] for k, v in js.items() if k in landmarks and v[2] >= min_conf}
+
+
+def first_detected_frame(keypoints):
+    frames = sorted(int(f) for f, js in keypoints["frames"].items() if js)
+    if not frames:
+        raise ValueError("the detector found nobody in any frame of the keypoints")
+    return frames[0]
+
+
+def detection_markers(keypoints, landmarks, first, last, min_conf, count=5):
+    """Up to `count` frames spread over [first, last] with at least MIN_ALIGN_MARKERS confident
+    joints, as markers ({frame, joints}): what the camera estimate reads when nobody marked."""
+    good = [f for f in range(first, last + 1)
+            if len(confident_joints(keypoints, f, landmarks, min_conf)) >= MIN_ALIGN_MARKERS]
+    if not good:
+        raise ValueError(f"frames {first}-{last}: the detector found nobody with at least {MIN_ALIGN_MARKERS} "
+                         "confident joints; the camera cannot be estimated (give the shot a camera)")
+    pick = sorted({good[round(i * (len(good) - 1) / max(count - 1, 1))] for i in range(min(count, len(good)))})
+    return [{"frame": f, "joints": confident_joints(keypoints, f, landmarks, min_conf)} for f in pick]
+
+
+def keyframe_from_detections(shot, keypoints, frame, landmarks, min_conf, progress=None):
+    """The first frame's pose from the detector's joints alone (align_2d with the pose prior),
+    for a shot with keypoints and no keyframe."""
+    joints = confident_joints(keypoints, frame, landmarks, min_conf)
+    if len(joints) < MIN_ALIGN_MARKERS:
+        found = "the detector found nobody" if not joints else f"the detector found {len(joints)} confident joints"
+        raise ValueError(f"frame {frame}: {found}; at least {MIN_ALIGN_MARKERS} confident joints needed to "
+                         "align the first frame")
+    desc = describe_spec(shot["model"])
+    init = initial_pose_in_view(desc, shot["camera"], {"frame": frame, "joints": joints})
+    pose, err = align(desc, shot["camera"], shot_cam(shot, frame), joints, init)
+    if progress:
+        progress(0.0, f"aligned frame {frame} from {len(joints)} detected joints ({err:.2f} px)")
+    return dict(pose, frame=frame, aligned_error_px=err, from_detections=True)
 
 
 def interpolate_keyframes(keyframes, first, last):

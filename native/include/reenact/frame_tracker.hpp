@@ -5,6 +5,7 @@
 // (eq. 14; hard ones by the KKT solve) and 2D joint tracks as soft terms.
 #pragma once
 
+#include "reenact/detections.hpp"
 #include "reenact/robust_loss.hpp"
 #include "reenact/track_input.hpp"
 
@@ -24,11 +25,13 @@ class FrameTracker {
  public:
   FrameTracker(const Model& model, const TrackSettings& settings);
   // `prev` / `prev2`: poses at src - dir and src - 2 dir when known (velocity prior, scene
-  // constraints on velocity/acceleration); `tracks`: 2D joint tracks.
+  // constraints on velocity/acceleration); `tracks`: 2D joint tracks (markers); `detections`: a
+  // keypoint network's joints (detections.hpp; labels decided on the iterate before each level).
   FrameEstimate estimate(const FramePyramid& src, const FramePyramid& dst, const Camera& cam_src,
                          const Camera& cam_dst, const Pose& pose_src, int frame_src, int frame_dst,
                          const Pose* prev, const std::vector<SceneConstraint>& cons,
-                         const std::vector<JointTrack2D>& tracks);
+                         const std::vector<JointTrack2D>& tracks,
+                         const std::vector<JointTrack2D>* detections = nullptr);
   PointSampler& sampler() { return sampler_; }
   // Cheaper passes (the full mode's starting tracks): stop at `finest_level`, `iterations` each.
   void set_pass(int finest_level, int iterations) { finest_ = finest_level, iters_ = iterations; }

@@ -55,6 +55,11 @@ struct TrackSettings {
   int silhouette_points = 400;
   double joint_track_weight = 20.0;
   double joint_track_sigma = 2.0;
+  // 2D detections (a keypoint network): robust, confidence-weighted, left/right swaps undone
+  double detection_weight = 10.0;
+  double detection_sigma = 3.0;
+  double detection_min_confidence = 0.3;
+  int detection_robust = 1;
   // divergence
   double divergence_factor = 6.0;
   double max_root_step = 0.5;
@@ -102,6 +107,10 @@ struct JointTrack2D {
   Vec3 p_segment = Vec3::Zero();
   std::map<int, Eigen::Vector2d> pixels;  // frame -> level-0 pixel (x right, y down)
   double weight = 1.0;                    // multiplies settings.joint_track_weight
+  // Detections only (TrackInput::detections): the network's confidence per frame (missing: 1)
+  // and the index of the left/right partner track in the same list (-1: none).
+  std::map<int, double> confidence;
+  int mirror = -1;
 };
 
 struct TrackInput {
@@ -111,6 +120,8 @@ struct TrackInput {
   std::map<int, Pose> keyframes;        // clip frame -> pose; at least one
   std::vector<SceneConstraint> scene_constraints;
   std::vector<JointTrack2D> joint_tracks;
+  // A keypoint network's joints: their own evidence (detections.hpp), beside the markers above.
+  std::vector<JointTrack2D> detections;
   // Optional: the same clip in foreground mode (ClipOptions::foreground: a static camera, same
   // crop and scale). The full keyframe solve then also pulls the model's outline onto the
   // outline of what stands in front of the clean plate (silhouette_weight): a dark, untextured
