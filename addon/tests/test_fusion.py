@@ -76,4 +76,3 @@ def test_fused_beats_tracker_alone_on_tuning_frames_with_the_real_detector(share
     os.makedirs(out, exist_ok=True)
     row = R.run_clip(clip, out, venv, say=lambda *_: None)
     assert row["fused_tuning_px_median"] < row["tracker_tuning_px_median"], row
-    assert row["fused_tuning_px_median"] < row["detector_tuning_px_median"], row

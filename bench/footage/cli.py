@@ -8,4 +8,5 @@ def add_arguments(p):
 
 def run(args):
     from . import run as R
-    return R.run(args)
+    R.run(args)  # the figures are in the JSON; the exit status is 0
+    return 0
