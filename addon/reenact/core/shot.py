@@ -434,8 +434,9 @@ def _validate_rest(src, data, shot, camera):
         settings["tracker"] = dict(tracker)
     shot["settings"] = settings
 
-    if not shot["keyframes"] and not shot["markers"]:
-        _fail(src, "keyframes", "the shot needs at least one keyframe pose or one frame of 2D joint markers")
+    if not shot["keyframes"] and not shot["markers"] and "keypoints" not in shot:
+        _fail(src, "keyframes", "the shot needs at least one keyframe pose, one frame of 2D joint markers "
+              "or a keypoint network's joints (keypoints)")
     return shot
 
 
