@@ -23,17 +23,18 @@ def log(msg):
     print(msg, file=sys.stderr, flush=True)
 
 
-def ensure_built(quiet=False):
-    """Configure once, then let CMake rebuild whatever is stale (a no-op when nothing is).
+def ensure_built(quiet=False, target=None):
+    """Configure once, then let CMake rebuild whatever is stale (a no-op when nothing is);
+    `target` builds only that one (the demo needs the Python module, not the C++ tests).
     Serialised by a lock file so two commands never build into the same tree at once."""
 
     os.makedirs(BUILD_DIR, exist_ok=True)
     with open(os.path.join(BUILD_DIR, ".build.lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        _ensure_built_locked(quiet)
+        _ensure_built_locked(quiet, target)
 
 
-def _ensure_built_locked(quiet):
+def _ensure_built_locked(quiet, target=None):
     if not os.path.exists(os.path.join(BUILD_DIR, "CMakeCache.txt")):
         log("reenact: configuring the native build in build/ ...")
         cmd = ["cmake", "-S", ROOT, "-B", BUILD_DIR, "-DCMAKE_BUILD_TYPE=Release",
@@ -41,8 +42,8 @@ def _ensure_built_locked(quiet):
         _run_quiet(cmd, "cmake configure")
     if not quiet:
         log("reenact: building native core (incremental) ...")
-    _run_quiet(["cmake", "--build", BUILD_DIR, "-j", str(min(2, os.cpu_count() or 1))],
-               "native build")
+    _run_quiet(["cmake", "--build", BUILD_DIR, "-j", str(min(2, os.cpu_count() or 1))]
+               + (["--target", target] if target else []), "native build")
 
 
 def _run_quiet(cmd, what):

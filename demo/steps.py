@@ -28,6 +28,7 @@ from reenact.core import skeleton_map as SM
 from reenact.core import shot as shotfmt, trackjob as TJ, quat as Q
 from reenact.core import trackjob as TJ
 from reenact import native
+from reenact.core import keypoints as KP
 from reenact.core import quat as Q
 from reenact.core import skeleton_map as SM, trackjob as TJ
 from reenact.core import motion as M, quat as Q, trackjob as TJ, warp
@@ -192,6 +193,133 @@ def on_floor(model, N, shot, frame, pose):
     return out
 
 
+# -- the walk from the old silent film (the default) ---------------------------------------------
+
+def detector_python():
+    """The detector venv's python: requirements/ensure_venv.sh makes .venv/detect from the pinned
+    requirements/detect.txt on a fresh machine (once; a few minutes), then just names it."""
+    import subprocess
+
+    script = os.path.join(ROOT, "requirements", "ensure_venv.sh")
+    out = subprocess.run([script, "detect"], stdout=subprocess.PIPE, text=True)  # its progress on stderr
+    lines = out.stdout.strip().splitlines()
+    if out.returncode != 0 or not lines:
+        raise ReenactError(f"{script} detect failed (exit {out.returncode}): the keypoint detector's venv")
+    return lines[-1]
+
+
+def _marker_box(joints, size, pad_x=0.3, pad_y=0.1):
+    P = np.asarray(list(joints.values()), float)
+    (x0, y0), (x1, y1) = P.min(0), P.max(0)
+    h = max(y1 - y0, 1.0)
+    x0, x1 = max(0.0, x0 - pad_x * h), min(size[0], x1 + pad_x * h)
+    y0, y1 = max(0.0, y0 - pad_y * h), min(size[1], y1 + pad_y * h)
+    return [int(x0), int(y0), int(math.ceil(x1 - x0)), int(math.ceil(y1 - y0))]
+
+
+def oldfilm_shot(shot_path, detect=True):
+    """The old-film walk as the tracker's shot: the markers' frames aligned into keyframes, the
+    camera estimated from them (the shot gives none), and the keypoint detector's joints over the
+    frame range as 2D evidence (shot["keypoints"], cached by clip and settings). Returns (shot,
+    info) with the camera report, the detector ROI and the truth file that judges the walk."""
+
+    raw = read_json(shot_path, "shot file")
+    try:
+        shot = shotfmt.load(shot_path)
+    except shotfmt.ShotError as exc:
+        raise ReenactError(str(exc)) from None
+    if not os.path.exists(shot.get("clip", "")):
+        raise ReenactError(f"{shot_path}: clip {shot.get('clip')} not found (the old film is read in place "
+                           "from ../shared/data/video)")
+    if not shot["markers"]:
+        raise ReenactError(f"{shot_path}: no markers (the keyframes' 2D joints)")
+    clip = TJ.open_clip(shot["clip"], 1)
+    size = (clip.width, clip.height)
+    try:
+        if shot.get("camera") is None:
+            shot["camera"], cam_report = TJ.estimate_camera(shot, size)
+        else:
+            cam_report = {"given": True}
+        keys = TJ.keyframes_with_markers(shot)
+    except ValueError as exc:
+        raise ReenactError(f"{shot_path}: {exc}") from None
+    for k in keys:
+        _say(f"old film frame {k['frame']}: aligned keyframe"
+             + (f" ({k['aligned_error_px']:.2f} px)" if "aligned_error_px" in k else ""))
+    shot = dict(shot, keyframes=keys, markers=[])
+    a, b = shot["frame_range"]
+    truth = raw.get("truth")
+    truth = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(shot_path)), truth)) if truth else None
+    if not detect:
+        return shot, {"camera": cam_report, "roi": None, "truth": truth, "detector": None}
+    roi = (raw.get("detect") or {}).get("roi", "auto")
+    if roi == "auto":
+        first = min(raw["markers"], key=lambda m: m["frame"])
+        roi = _marker_box(first["joints"], size)
+    kp_path = os.path.join(WORK, "oldfilm_walk.kp.json")
+    t0 = time.monotonic()
+    try:
+        det = KP.run_detector(shot["clip"], kp_path, frame_range=(a, b), roi=tuple(roi),
+                              python=detector_python(), cache_dir=os.path.join(CACHE, "keypoints"))
+    except KP.KeypointError as exc:
+        raise ReenactError(f"{shot_path}: detector: {exc}") from None
+    _say(f"detector: {len(det['frames'])}/{b - a + 1} frames with joints "
+         f"({'cached' if det.get('cached') else f'{time.monotonic() - t0:.1f} s'}; ROI {roi})")
+    # the tracker's cache key is the shot: leave out what changes between runs of the same input
+    shot["keypoints"] = {k: v for k, v in det.items() if k != "cached"}
+    return shot, {"camera": cam_report, "roi": roi, "truth": truth, "detector": det}
+
+
+def check_truth(shot, result, truth_path, det=None):
+    """The tracked walk judged on the hand-annotated truth (bench/footage's file and scorer):
+    only its judged frames (never a truth keyframe, never a tuning frame) inside the walk that
+    are not the walk's own keyframes; the 12 limb joints. Beside it the keyframes' interpolation
+    (what the artist has without the tracker) and the detector alone. Each frame carries the
+    walk's label there (tracked / interpolated / held), and the walk is also scored per label."""
+    from bench.footage import scoring
+
+    truth = read_json(truth_path, "truth file")
+    a, b = shot["frame_range"]
+    keys = {k["frame"] for k in shot["keyframes"]}
+    frames = [f for f in scoring.truth_frames(truth, "judge") if a <= f <= b and f not in keys]
+    excluded = {"truth_keyframes": [int(f) for f in truth.get("keyframes", []) if a <= int(f) <= b],
+                "tuning_frames": [int(f) for f in truth.get("tuning_frames", []) if a <= int(f) <= b]}
+    if not frames:
+        raise ReenactError(f"{truth_path}: no judged frame inside the walk (frames {a}-{b})")
+    labels = frame_labels(result)
+    model = TJ.native_model(shot["model"])
+    interp = {fr["frame"]: fr for fr in interpolate(shot, a, b)}
+    got = {fr["frame"]: fr for fr in result["frames"]}
+    pred = {"walk": {}, "interpolated": {}}
+    for f in frames:
+        cam = TJ.native_camera(shot["camera"], TJ.shot_cam(shot, f))
+        pred["walk"][f] = TJ.project_joints(model, cam, TJ.to_native_pose(model, got[f]))
+        pred["interpolated"][f] = TJ.project_joints(model, cam, TJ.to_native_pose(model, interp[f]))
+    if det is not None:
+        pred["detector"] = {int(f): {j: v[:2] for j, v in js.items()} for f, js in det["frames"].items()}
+    rows = {m: scoring.joint_errors(p, truth, frames) for m, p in pred.items()}
+    per = {}
+    for f in frames:
+        row = {"label": labels[f]}
+        for m, (r, missing) in rows.items():
+            e = [x[2] for x in r if x[0] == f]
+            row[f"{m}_px"] = float(np.mean(e)) if e else None  # no answer stays None, never 0
+        per[f] = row
+    methods = {m: scoring.summary(r, missing) for m, (r, missing) in rows.items()}
+    by_label = {}
+    for lab in LABELS:
+        fs = {f for f in frames if labels[f] == lab}
+        if fs:
+            r, missing = rows["walk"]
+            by_label[lab] = dict(scoring.summary([x for x in r if x[0] in fs], [x for x in missing if x[0] in fs]),
+                                 frames=sorted(fs))
+    return {"source": shot["clip"], "truth": truth_path, "frame_range": [a, b], "fps": shot.get("fps"),
+            "keyframes": sorted(keys), "judged_frames": frames, "excluded": excluded,
+            "joints": list(scoring.LIMB_JOINTS), "labels": label_counts(labels),
+            "methods": methods, "walk_by_label": by_label, "frames": per,
+            "method": result["method"], "detector_in_tracker": det is not None and result["method"] == "tracker"}
+
+
 # -- tracking (cached) ---------------------------------------------------------------------------
 
 def tracker_ready():
@@ -254,7 +382,7 @@ def fill_unsolved(frames, a, b):
     """Frames the tracker left unsolved (a diverged interval) slerped between the solved ones
     around them (keyframes are always solved), marked `solved: False`, residual NaN."""
 
-    have = {fr["frame"]: dict(fr, solved=True) for fr in frames}
+    have = {fr["frame"]: dict(fr, solved=True, label="tracked") for fr in frames}
     known = sorted(have)
     out = []
     for f in range(a, b + 1):
@@ -263,14 +391,40 @@ def fill_unsolved(frames, a, b):
             continue
         lo = max([k for k in known if k < f], default=known[0])
         hi = min([k for k in known if k > f], default=known[-1])
+        # before the first / after the last solved frame there is nothing to slerp towards
+        label = "held" if f < known[0] or f > known[-1] else "interpolated"
         u = 0.0 if hi == lo else (f - lo) / (hi - lo)
         A, B = have[lo], have[hi]
         rots = {s: [float(x) for x in Q.slerp(np.asarray(A["rotations"][s]), np.asarray(B["rotations"][s]), u)]
                 for s in A["rotations"]}
         root = (1 - u) * np.asarray(A["root_translation"]) + u * np.asarray(B["root_translation"])
         out.append({"frame": f, "root_translation": [float(x) for x in root], "rotations": rots,
-                    "residual": float("nan"), "points": 0, "solved": False})
+                    "residual": float("nan"), "points": 0, "solved": False, "label": label})
     return out
+
+
+LABELS = ("keyframe", "tracked", "interpolated", "held")
+
+
+def frame_labels(result):
+    """{frame: label} for a walk: 'keyframe' (the artist's aligned pose), 'tracked' (solved by
+    the tracker), 'interpolated' (slerped between solved frames: the tracker lost or rejected
+    it, or no tracker), 'held' (outside the solved frames: the nearest solved pose repeated)."""
+    keys = set(result["keyframes"])
+    out = {}
+    for fr in result["frames"]:
+        f = fr["frame"]
+        if f in keys:
+            out[f] = "keyframe"
+        elif "label" in fr:
+            out[f] = fr["label"]
+        else:  # the interpolation baseline (no tracker) or a result cached before labels
+            out[f] = "tracked" if fr.get("solved", False) else "interpolated"
+    return out
+
+
+def label_counts(labels):
+    return {k: sum(1 for v in labels.values() if v == k) for k in LABELS}
 
 
 def track(name, shot, force_interpolate=False):
@@ -279,7 +433,7 @@ def track(name, shot, force_interpolate=False):
     method = "tracker" if tracker_ready() and not force_interpolate else "interpolated"
     native_so = [os.path.join(ROOT, "addon", "reenact", f) for f in os.listdir(os.path.join(ROOT, "addon", "reenact"))
                  if f.startswith("_native")]
-    key = _sha(name, method, "gate-0.12", shot, _file_key(shot["clip"]),
+    key = _sha(name, method, "gate-0.12", "labels-1", shot, _file_key(shot["clip"]),
                [int(os.path.getmtime(p)) for p in native_so] if method == "tracker" else 0)
     path = os.path.join(CACHE, f"track-{name}-{key}.json")
     if os.path.exists(path):
@@ -487,6 +641,7 @@ def tracking_figure(shot, result, markers, out_png, picks=None, held_out=None, c
     cam_spec = shot["camera"]
     cap = cv2.VideoCapture(shot["clip"])
     frames = {fr["frame"]: fr for fr in result["frames"]}
+    labels = frame_labels(result)
     a, b = min(frames), max(frames)
     picks = picks or sorted(set(int(round(x)) for x in np.linspace(a, b, 6)))
     tiles = []
@@ -537,14 +692,14 @@ def tracking_figure(shot, result, markers, out_png, picks=None, held_out=None, c
         x0, y0 = max(0, cx - half), max(0, cy - half)
         crop = img[y0:y0 + 2 * half, x0:x0 + 2 * half]
         crop = cv2.resize(crop, (240, 240), interpolation=cv2.INTER_CUBIC)
-        res = frames[f].get("residual")
-        label = f"frame {f}" + (" (keyframe)" if f in result["keyframes"] else
-                                "" if frames[f].get("solved", True) else " (interpolated)")
+        label = f"frame {f} ({labels[f]})"
         cv2.putText(crop, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 2, cv2.LINE_AA)
         cv2.putText(crop, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
         row = (check or {}).get("frames", {}).get(f)
-        if row:
-            txt = f"held out: {row['tracked']:.1f} px (interp. {row['interpolated']:.1f})"
+        walk_px = row and row.get("walk_px", row.get("tracked"))
+        interp_px = row and row.get("interpolated_px", row.get("interpolated"))
+        if walk_px is not None and interp_px is not None:
+            txt = f"held out: {walk_px:.1f} px (interp. {interp_px:.1f})"
             cv2.putText(crop, txt, (6, 232), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 255), 2, cv2.LINE_AA)
             cv2.putText(crop, txt, (6, 232), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
         tiles.append(crop)
@@ -577,9 +732,13 @@ def tracking_figure(shot, result, markers, out_png, picks=None, held_out=None, c
              f"orange = right, magenta = the keyframes' 2D markers, yellow = held-out markers); "
              f"below: residual per frame ({result['method']})")
     cv2.putText(plot, title, (x0, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1)
-    solved = result.get("solved_frames")
-    tracked = f"; tracked {len(solved)}/{b - a + 1} frames" if solved is not None and result["method"] == "tracker" else ""
-    if check:
+    counts = label_counts(labels)
+    tracked = "; " + ", ".join(f"{counts[k]} {k}" for k in LABELS if counts[k])
+    if check and "methods" in check:
+        w, i = check["methods"]["walk"], check["methods"]["interpolated"]
+        tracked += (f"; held-out truth: walk {w['px_mean']:.2f} px, keyframes interpolated "
+                    f"{i['px_mean']:.2f} px (mean over {len(check['frames'])} frames)")
+    elif check:
         tracked += (f"; held-out markers: tracked {check['mean']['tracked']:.2f} px, keyframes interpolated "
                     f"{check['mean']['interpolated']:.2f} px (mean over {len(check['frames'])} frames)")
     cv2.putText(plot, f"frame {a} .. {b}; grey lines = keyframes{tracked}" +
@@ -589,7 +748,14 @@ def tracking_figure(shot, result, markers, out_png, picks=None, held_out=None, c
     os.makedirs(os.path.dirname(out_png), exist_ok=True)
     with fileio.atomic_path(out_png, ".png") as tmp:
         cv2.imwrite(tmp, img)
+    # the footage row alone: the contact sheet puts it above the re-enactment
+    with fileio.atomic_path(strip_path(out_png), ".png") as tmp:
+        cv2.imwrite(tmp, strip)
     return out_png
+
+
+def strip_path(figure_png):
+    return figure_png[:-len(".png")] + "_strip.png"
 
 
 def read_looks(scene_dir):
@@ -613,8 +779,10 @@ def read_looks(scene_dir):
     return data
 
 
-def contact_sheet(frames_dir, first, last, out_png, count=12, fps=SCENE_FPS):
-    """A grid of `count` rendered frames, each labelled with its frame number and time."""
+def contact_sheet(frames_dir, first, last, out_png, count=12, fps=SCENE_FPS, source=None):
+    """A grid of `count` rendered frames, each labelled with its frame number and time; with
+    `source` = (strip PNG, caption), the footage the walk was tracked from (the tracked model
+    drawn over it) as a row above the re-enactment."""
     import cv2
 
     picks = sorted(set(int(round(x)) for x in np.linspace(first, last, count)))
@@ -637,6 +805,19 @@ def contact_sheet(frames_dir, first, last, out_png, count=12, fps=SCENE_FPS):
         tiles.append(np.zeros_like(tiles[0]))
     rows = [np.concatenate(tiles[i:i + cols], axis=1) for i in range(0, len(tiles), cols)]
     sheet = np.concatenate(rows, axis=0)
+    if source:
+        top = cv2.imread(source[0])
+        if top is None:
+            raise ReenactError(f"{source[0]}: cannot read the footage row of the contact sheet")
+        Wd = sheet.shape[1]
+        top = cv2.resize(top, (Wd, int(round(top.shape[0] * Wd / top.shape[1]))), interpolation=cv2.INTER_AREA)
+
+        def bar(text):
+            b = np.full((28, Wd, 3), 255, np.uint8)
+            cv2.putText(b, text, (8, 19), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+            return b
+        sheet = np.concatenate([bar(source[1]), top, bar("the re-enactment: the monster walks with the tracked "
+                                                         "walk (retargeted, bent toward the heroine)"), sheet], axis=0)
     with fileio.atomic_path(out_png, ".png") as tmp:
         cv2.imwrite(tmp, sheet)
     return out_png

@@ -122,3 +122,81 @@ def test_bad_keyframe_file_names_the_segment(tmp_path):
     with pytest.raises(Exception) as e:
         D.keyframed(str(bad), 1.75)
     assert "tail" in str(e.value) and "bad.json" in str(e.value)
+
+
+def test_unsolved_frames_are_labelled_interpolated_or_held_never_tracked():
+    """The walk's labels: a frame the tracker did not solve is 'interpolated' between solved ones,
+    'held' outside them, its residual missing (NaN), never 0; keyframes are 'keyframe'."""
+    D = _steps()
+    rots = {"pelvis": [1.0, 0.0, 0.0, 0.0]}
+    solved = [{"frame": f, "root_translation": [0.1 * f, 0, 1], "rotations": rots, "residual": 2.0 + f,
+               "points": 10} for f in (3, 4, 7)]
+    frames = D.fill_unsolved(solved, 1, 9)
+    result = {"frames": frames, "keyframes": [3, 7]}
+    labels = D.frame_labels(result)
+    assert labels == {1: "held", 2: "held", 3: "keyframe", 4: "tracked", 5: "interpolated",
+                      6: "interpolated", 7: "keyframe", 8: "held", 9: "held"}
+    assert D.label_counts(labels) == {"keyframe": 2, "tracked": 1, "interpolated": 2, "held": 4}
+    assert all(np.isnan(fr["residual"]) for fr in frames if labels[fr["frame"]] in ("interpolated", "held"))
+    np.testing.assert_allclose(frames[4]["root_translation"][0], 0.5)  # slerped between 4 and 7
+    # the action's residual curve at the scene's rate keeps the gap (None), not 0
+    from cli.cmd_demo import _residuals
+    res = _residuals({"frames": frames}, 9, 24.0, 24.0)
+    assert res[0] is None and res[4] is None and res[3] == 6.0
+
+
+def _oldfilm_or_skip():
+    D = _steps()
+    path = os.path.join(D.SCENE_DIR, "oldfilm_walk.shot.json")
+    with open(path) as f:
+        clip = os.path.normpath(os.path.join(D.SCENE_DIR, json.load(f)["clip"]))
+    if not os.path.exists(clip):
+        pytest.skip(f"the old film {clip} is absent (../shared/data/video)")
+    return D, path
+
+
+def test_oldfilm_walk_keyframes_are_the_truths_and_a_second_apart():
+    """The default walk's shot: its markers are the truth file's joints at the truth's keyframe
+    frames (so no judged or tuning frame is given to the tracker), fewer keyframes than the vtest
+    walk (which needs one every 0.3-0.4 s), aligned with the camera estimated from them."""
+    D, path = _oldfilm_or_skip()
+    raw = json.load(open(path))
+    truth = json.load(open(os.path.normpath(os.path.join(D.SCENE_DIR, raw["truth"]))))
+    frames = [m["frame"] for m in raw["markers"]]
+    assert set(frames) <= set(truth["keyframes"])
+    for m in raw["markers"]:
+        t = truth["frames"][str(m["frame"])]
+        assert m["joints"] == {j: v for j, v in t.items() if j != "occluded"}
+    gaps = np.diff(frames) / raw["fps"]
+    assert gaps.min() >= 0.95, gaps
+    shot, info = D.oldfilm_shot(path, detect=False)
+    assert [k["frame"] for k in shot["keyframes"]] == frames
+    assert info["camera"]["focal_px"] > 0 and 0.5 < info["camera"]["height_m"] < 20
+    assert "keypoints" not in shot
+
+
+def test_oldfilm_walk_is_labelled_and_judged_on_judged_frames_only():
+    """The old-film walk through the one tracker path with the detector: every frame labelled,
+    the check only on the truth's judged frames (never a keyframe, never a tuning frame), the
+    interpolated frames not counted as tracked, and the walk close to the footage."""
+    D, path = _oldfilm_or_skip()
+    try:
+        shot, info = D.oldfilm_shot(path)
+    except D.ReenactError as exc:
+        pytest.skip(f"the keypoint detector is not available here: {exc}")
+    a, b = shot["frame_range"]
+    frames, status, error = D.native_track(shot, a, b)
+    result = {"frames": frames, "keyframes": [k["frame"] for k in shot["keyframes"]], "method": "tracker"}
+    check = D.check_truth(shot, result, info["truth"], info["detector"])
+    truth = json.load(open(info["truth"]))
+    judged = set(check["judged_frames"])
+    assert judged and not judged & set(truth["keyframes"]) and not judged & set(truth["tuning_frames"])
+    assert check["excluded"]["tuning_frames"] == [257]
+    counts = check["labels"]
+    assert sum(counts.values()) == b - a + 1 and counts["keyframe"] == len(result["keyframes"])
+    for f, row in check["frames"].items():  # a judged frame is never a keyframe
+        assert row["label"] == frames[f - a]["label"] and row["label"] != "keyframe"
+    print("old-film walk check:", {m: (v.get("px_mean"), v.get("px_median")) for m, v in check["methods"].items()},
+          counts)
+    # the gendarme is ~130 px tall: a lost track lands 20+ px off
+    assert check["methods"]["walk"]["px_median"] < 12.0, check["methods"]

@@ -253,8 +253,12 @@ def action_from_samples(obj, samples, name):
         _curves(action, f'pose.bones["{bone}"].rotation_quaternion', bone, frames, np.asarray(qs))
         if bone == root_bone:
             _curves(action, f'pose.bones["{bone}"].location', bone, frames, np.asarray(locs))
-    _curves(action, f'["{RESIDUAL_PROP}"]', "Reenact", frames,
-            np.asarray([[samples[f]["residual"]] for f in frames], float))
+    # keyed only where the tracker measured one: an interpolated frame has no residual, not 0
+    measured = [f for f in frames if samples[f].get("residual") is not None
+                and np.isfinite(samples[f]["residual"])]
+    if measured:
+        _curves(action, f'["{RESIDUAL_PROP}"]', "Reenact", measured,
+                np.asarray([[samples[f]["residual"]] for f in measured], float))
     for bone in per_bone:
         obj.pose.bones[bone].rotation_mode = 'QUATERNION'
     if RESIDUAL_PROP not in obj:
