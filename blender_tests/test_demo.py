@@ -39,6 +39,10 @@ def _job(out):
     stand = D.retarget(fall[:1], None, 2.1, 1.65)
     act = lambda poses, tags: {"poses": poses, "residuals": [0.0] * len(poses), "metadata": {"source": "test"},
                                "tags": tags, "description": ""}
+    # the heroine's walk with residuals only at every 4th frame, as an interpolated walk has:
+    # the library's residual curve must be keyed there only (a gap, not zeros)
+    hw = D.retarget(walk, None, 1.78, 1.65)
+    heroine_walk = dict(act(hw, ["walk"]), residuals=[1.5 if i % 4 == 0 else None for i in range(len(hw))])
     return {
         "scene": _scene_copy(S, out),
         "blend": os.path.join(out, "demo_test.blend"),
@@ -49,7 +53,7 @@ def _job(out):
                                     "fall": act(fall, ["fall"])}},
             "heroine": {"height": 1.65, "library": os.path.join(out, "library", "heroine.blend"),
                         "look": {"color": [0.6, 0.1, 0.15], "bulk": 0.9},
-                        "actions": {"walk": act(D.retarget(walk, None, 1.78, 1.65), ["walk"]),
+                        "actions": {"walk": heroine_walk,
                                     "hit": act(stand * 40, ["hit"]), "stand": act(stand * 24, ["stand"]),
                                     "turn": act(turn, ["turn"])}}},
         "modify": [{"op": "chase", "character": "monster", "target": "heroine", "frames": [1, 126]},
@@ -73,6 +77,12 @@ class DemoPipeline(unittest.TestCase):
         # the libraries hold the actions under the schedules' names
         names = {a.name for a in library.list_actions(job["characters"]["heroine"]["library"])}
         self.assertEqual(names, {"walk", "hit", "stand", "turn"})
+        # an untracked frame's residual is missing in the action, never keyed as 0
+        walk = library.load_actions(job["characters"]["heroine"]["library"], ["walk"])["walk"]
+        curve = next(c for c in walk.fcurves if c.data_path == '["reenact_residual"]')
+        n = len(job["characters"]["heroine"]["actions"]["walk"]["poses"])
+        self.assertEqual([int(k.co[0]) for k in curve.keyframe_points], list(range(1, n + 1, 4)))
+        self.assertTrue(all(k.co[1] == 1.5 for k in curve.keyframe_points))
         self.assertEqual(report["compose"]["characters"], {"monster": 5, "heroine": 6})  # schedule lines
         # the chase was bent and the feet fixed: the active actions say so
         self.assertTrue(bpy.data.objects["monster"].animation_data.action.name.endswith(".chase.chase.feet.kept"))

@@ -263,7 +263,8 @@ def oldfilm_shot(shot_path, detect=True):
                               python=detector_python(), cache_dir=os.path.join(CACHE, "keypoints"))
     except KP.KeypointError as exc:
         raise ReenactError(f"{shot_path}: detector: {exc}") from None
-    _say(f"detector: {len(det['frames'])}/{b - a + 1} frames with joints "
+    found = sum(1 for js in det["frames"].values() if js)
+    _say(f"detector: joints at {found}/{b - a + 1} frames "
          f"({'cached' if det.get('cached') else f'{time.monotonic() - t0:.1f} s'}; ROI {roi})")
     # the tracker's cache key is the shot: leave out what changes between runs of the same input
     shot["keypoints"] = {k: v for k, v in det.items() if k != "cached"}

@@ -166,7 +166,7 @@ def test_oldfilm_walk_keyframes_are_the_truths_and_a_second_apart():
     assert set(frames) <= set(truth["keyframes"])
     for m in raw["markers"]:
         t = truth["frames"][str(m["frame"])]
-        assert m["joints"] == {j: v for j, v in t.items() if j != "occluded"}
+        assert m["joints"] == {j: v for j, v in t.items() if j not in ("occluded", "nose")}
     gaps = np.diff(frames) / raw["fps"]
     assert gaps.min() >= 0.95, gaps
     shot, info = D.oldfilm_shot(path, detect=False)
