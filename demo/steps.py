@@ -230,7 +230,7 @@ def oldfilm_shot(shot_path, detect=True):
         raise ReenactError(str(exc)) from None
     if not os.path.exists(shot.get("clip", "")):
         raise ReenactError(f"{shot_path}: clip {shot.get('clip')} not found (the old film is read in place "
-                           "from ../shared/data/video)")
+                           "from ../shared/data/video; `./reenact demo --walk vtest` uses vtest.avi instead)")
     if not shot["markers"]:
         raise ReenactError(f"{shot_path}: no markers (the keyframes' 2D joints)")
     clip = TJ.open_clip(shot["clip"], 1)
