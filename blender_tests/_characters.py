@@ -5,6 +5,8 @@ import math
 
 import bpy
 from mathutils import Matrix, Vector
+import _harness  # noqa: F401 (first: it puts the add-on on the path, and starts bpy as Blender)
+from reenact.blender import actions as action_api
 
 # name: (head, tail, parent) in armature space, metres; left is +X (the character faces -Y).
 BONES = {
@@ -51,7 +53,7 @@ def make_character(name, location=(0, 0, 0), heading_deg=0.0):
 def _key(action, bone, channel, frame, values):
     path = f'pose.bones["{bone}"].{channel}'
     for i, v in enumerate(values):
-        fc = action.fcurves.find(path, index=i) or action.fcurves.new(path, index=i, action_group=bone)
+        fc = action_api.ensure_fcurve(action, path, i, bone)
         kp = fc.keyframe_points.insert(frame, v)
         kp.interpolation = 'LINEAR'
 
@@ -85,7 +87,7 @@ def key_bend(action, bone, frame, angle_rad, axis='X'):
 def make_actions():
     """walk (1..25, 1 m forward), turn (1..21, +90 deg in place), stand (1..11), hit (1..13)."""
     acts = {}
-    walk = bpy.data.actions.new("walk")
+    walk = action_api.new_action("walk")
     for f in range(1, 26, 4):
         u = (f - 1) / 24.0
         key_root(walk, f, (0, -1.0 * u, 0.02 * math.sin(u * 4 * math.pi)), 0.0)
@@ -94,17 +96,17 @@ def make_actions():
         key_bend(walk, "right_thigh", f, -swing)
     key_root(walk, 25, (0, -1.0, 0), 0.0)
     acts["walk"] = walk
-    turn = bpy.data.actions.new("turn")
+    turn = action_api.new_action("turn")
     for f in range(1, 22, 5):
         u = (f - 1) / 20.0
         key_root(turn, f, (0, 0, 0), math.radians(90) * u)
     acts["turn"] = turn
-    stand = bpy.data.actions.new("stand")
+    stand = action_api.new_action("stand")
     for f in (1, 11):
         key_root(stand, f, (0, 0, 0), 0.0)
         key_bend(stand, "left_upper_arm", f, 0.1 * (f - 1) / 10)
     acts["stand"] = stand
-    hit = bpy.data.actions.new("hit")
+    hit = action_api.new_action("hit")
     for f, a in ((1, 0.0), (7, -1.4), (13, 0.0)):
         key_root(hit, f, (0, -0.05 * (f - 1) / 12, 0), 0.0)
         key_bend(hit, "right_upper_arm", f, a)

@@ -13,7 +13,6 @@ import unittest
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 SHARED = os.path.normpath(os.path.join(ROOT, "..", "shared"))
-OUT = os.path.join(ROOT, "out", "tests")
 # The add-on's modules import as `reenact` even in a bare `blender -b --python FILE` run (the
 # runner's scripts folder links the same directory).
 if os.path.join(ROOT, "addon") not in sys.path:
@@ -24,40 +23,21 @@ try:
     AS_MODULE = not _bpy.app.binary_path
 except ImportError:  # plain Python without bpy: nothing to run
     AS_MODULE = False
+# One output folder per Blender version: `./reenact test` runs two Blenders' files at once.
+try:
+    OUT = os.path.join(ROOT, "out", "tests", "blender-" + ".".join(str(v) for v in _bpy.app.version))
+except NameError:
+    OUT = os.path.join(ROOT, "out", "tests")
 
 
 def _start_as_module():
-    """Blender as a Python module: our add-on in a scripts folder of its own (as the runner's
-    blender_user_scripts), no user config, factory settings, the add-on enabled or a clear stop."""
-    scripts = os.path.join(ROOT, "build", "blender_scripts")
-    link = os.path.join(scripts, "addons", "reenact")
-    os.makedirs(os.path.dirname(link), exist_ok=True)
-    if not os.path.lexists(link):
-        os.symlink(os.path.join(ROOT, "addon", "reenact"), link)
-    os.environ["BLENDER_USER_SCRIPTS"] = scripts
-    # One config folder per venv (per Blender version), ours only; it holds the preferences
-    # saved below so that a test's read_homefile() keeps the add-on enabled, as --addons does.
-    config = os.path.join(ROOT, "build", "bpy_config", os.path.basename(sys.prefix))
-    os.makedirs(config, exist_ok=True)
-    os.environ["BLENDER_USER_CONFIG"] = config
-    os.environ.setdefault("REENACT_ROOT", ROOT)
-    import bpy
-    import addon_utils  # on sys.path once bpy is imported
+    """Blender as a Python module: what `blender -b --factory-startup --addons reenact` does
+    (jobs/bpy_module.py, shared with `./reenact` runs under bpy)."""
+    if ROOT not in sys.path:
+        sys.path.append(ROOT)
+    from jobs import bpy_module
 
-    bpy.ops.wm.read_factory_settings(use_empty=False)
-    errors = []
-    if addon_utils.enable("reenact", default_set=True, handle_error=errors.append) is None or errors:
-        sys.exit(f"reenact: error: the add-on does not enable in bpy {bpy.app.version_string}: {errors}")
-    bpy.ops.wm.save_userpref()
-
-    # read_factory_settings() resets the preferences, unloading the add-on; `blender --addons`
-    # keeps it, so do the same here.
-    @bpy.app.handlers.persistent
-    def _keep_enabled(*_args):
-        if not addon_utils.check("reenact")[1]:
-            addon_utils.enable("reenact", default_set=True)
-
-    bpy.app.handlers.load_factory_preferences_post.append(_keep_enabled)
+    bpy_module.start()
 
 
 if AS_MODULE:

@@ -9,6 +9,7 @@ import os
 import bpy
 
 import _harness
+from reenact.blender import compat
 
 VERSION = 5
 FRAMES = 24
@@ -130,9 +131,7 @@ def make_clip(robot):
     r.resolution_x, r.resolution_y, r.resolution_percentage = SIZE[0], SIZE[1], 100
     r.fps, r.fps_base = 24, 1.0
     scene.frame_start, scene.frame_end = 1, FRAMES
-    r.image_settings.file_format = 'FFMPEG'
-    r.ffmpeg.format = 'MPEG4'
-    r.ffmpeg.codec = 'H264'
+    compat.set_video_output(r, 'MPEG4', 'H264')
     r.ffmpeg.constant_rate_factor = 'LOSSLESS'
     r.ffmpeg.ffmpeg_preset = 'GOOD'
     r.filepath = os.path.join(OUT, "walk_")

@@ -61,8 +61,12 @@ class AddonFromZip(unittest.TestCase):
             env = {k: v for k, v in os.environ.items()
                    if k not in ("PYTHONPATH", "BLENDER_USER_SCRIPTS", "REENACT_ROOT", "REENACT_TEST_RESULT")}
             env["BLENDER_USER_SCRIPTS"] = os.path.join(tmp, "scripts")
-            proc = subprocess.run([os.environ.get("REENACT_BLENDER", "blender"), "-b", "--factory-startup",
-                                   "--python-exit-code", "1", "--python", script, "--", zpath, out],
+            env["BLENDER_USER_CONFIG"] = os.path.join(tmp, "config")
+            # the same Blender as this test's: a fresh bpy process, or a fresh `blender -b`
+            cmd = ([sys.executable, script] if _harness.AS_MODULE else
+                   [os.environ.get("REENACT_BLENDER", "blender"), "-b", "--factory-startup",
+                    "--python-exit-code", "1", "--python", script])
+            proc = subprocess.run(cmd + ["--", zpath, out],
                                   cwd=tmp, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                   text=True, timeout=300)
             self.assertEqual(proc.returncode, 0, proc.stdout[-3000:])

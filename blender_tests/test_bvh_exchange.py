@@ -12,6 +12,7 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 from reenact.blender import action_bvh, library
+from reenact.blender import actions as action_api  # noqa: E402
 from reenact.blender import armature  # noqa: E402
 from reenact.core import bvh as B  # noqa: E402
 from reenact.core import trackjob  # noqa: E402
@@ -21,8 +22,7 @@ OUT = os.path.join(_harness.OUT, "bvh_exchange")
 
 
 def _joints(obj, action, frames):
-    ad = obj.animation_data or obj.animation_data_create()
-    ad.action = action
+    action_api.assign_action(obj, action)
     out = []
     for f in frames:
         bpy.context.scene.frame_set(f)

@@ -17,6 +17,7 @@ import _characters as C  # noqa: E402
 import _harness  # noqa: E402
 
 import bpy  # noqa: E402
+from reenact.blender import actions as action_api  # noqa: E402
 
 from reenact.blender import library  # noqa: E402
 from reenact.core.library import LibraryError, LibraryLock  # noqa: E402
@@ -62,7 +63,7 @@ class Faults(unittest.TestCase):
             library.save_action(self.actions[name], self.lib)
         self.hero = C.make_character("hero")
         self.hero.animation_data_create()
-        self.hero.animation_data.action = self.actions["walk"]
+        action_api.assign_action(self.hero, self.actions["walk"])
         bpy.context.view_layer.objects.active = self.hero
         self.hero.select_set(True)
 
@@ -83,7 +84,7 @@ class Faults(unittest.TestCase):
                        o.animation_data.action.name if o.animation_data and o.animation_data.action else None,
                        len(o.animation_data.nla_tracks) if o.animation_data else 0)
                       for o in bpy.data.objects)
-        acts = sorted((a.name, sum(len(fc.keyframe_points) for fc in a.fcurves)) for a in bpy.data.actions)
+        acts = sorted((a.name, sum(len(fc.keyframe_points) for fc in action_api.curves(a))) for a in bpy.data.actions)
         return objs, acts, sorted(c.name for c in bpy.data.movieclips), _digest(self.lib), sorted(os.listdir(DIR))
 
     def assertCancelled(self, call, *needles):
@@ -169,11 +170,11 @@ class Faults(unittest.TestCase):
         # Make the new library larger than the limit: many keys on a copy of walk.
         big = self.actions["walk"].copy()
         big.name = "long_walk"
-        fc = big.fcurves[0]
+        fc = action_api.curves(big)[0]
         fc.keyframe_points.add(20000)
         for i, kp in enumerate(fc.keyframe_points):
             kp.co = (i, (i * 7919 % 1000) / 1000.0)
-        self.hero.animation_data.action = big
+        action_api.assign_action(self.hero, big)
         listing = sorted(os.listdir(DIR))
         resource.setrlimit(resource.RLIMIT_FSIZE, (max(os.path.getsize(self.lib) + 4096, 65536), hard))
         try:
@@ -211,7 +212,7 @@ class Faults(unittest.TestCase):
         self.assertCancelled(lambda: bpy.ops.reenact.potential_field(mode='CHASE', target="Nobody"), "Nobody")
         self.assertCancelled(lambda: bpy.ops.reenact.potential_field(frame_start=500, frame_end=900), "500")
         self.assertCancelled(lambda: bpy.ops.reenact.join_action(action="nothing_like_it"), "nothing_like_it")
-        self.hero.animation_data.action = None
+        action_api.assign_action(self.hero, None)
         self.assertCancelled(lambda: bpy.ops.reenact.fix_foot_contact())
         self.assertCancelled(lambda: bpy.ops.reenact.add_warp_key())
         self.assertCancelled(lambda: bpy.ops.reenact.check_interference(frame_start=10, frame_end=2))

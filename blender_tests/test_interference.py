@@ -10,6 +10,7 @@ import _characters as C  # noqa: E402
 import _harness  # noqa: E402
 
 import bpy  # noqa: E402
+from reenact.blender import actions as action_api  # noqa: E402
 
 from reenact.blender import interference  # noqa: E402
 
@@ -18,11 +19,10 @@ SPEED = 0.05  # metres a frame
 
 def _glide(obj, frames, name):
     """An action moving the character straight ahead (-Y in its own frame) at SPEED."""
-    act = bpy.data.actions.new(name)
+    act = action_api.new_action(name)
     for f in (1, frames + 1):
         C.key_root(act, f, (0, -SPEED * (f - 1), 0), 0.0)
-    obj.animation_data_create()
-    obj.animation_data.action = act
+    action_api.assign_action(obj, act)
     return act
 
 
@@ -99,7 +99,7 @@ class Interference(unittest.TestCase):
         box.keyframe_insert("location", frame=1)
         box.location.y = -1.5 + SPEED * 29
         box.keyframe_insert("location", frame=30)
-        for fc in box.animation_data.action.fcurves:
+        for fc in action_api.curves(box.animation_data.action):
             for k in fc.keyframe_points:
                 k.interpolation = 'LINEAR'
         found = interference.check(bpy.context.scene)

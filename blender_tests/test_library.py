@@ -12,6 +12,7 @@ import _characters as C  # noqa: E402
 import _harness  # noqa: E402
 
 import bpy  # noqa: E402
+from reenact.blender import actions as action_api  # noqa: E402
 
 from reenact.blender import library  # noqa: E402
 from reenact.core.library import LibraryError, LibraryLock  # noqa: E402
@@ -75,7 +76,7 @@ class Library(unittest.TestCase):
         C.reset_file()
         got = library.load_actions(self.path, ["walk"])
         self.assertEqual(got["walk"].name, "walk")
-        self.assertGreater(len(got["walk"].fcurves), 0)
+        self.assertGreater(len(action_api.curves(got["walk"])), 0)
         again = library.load_actions(self.path, ["walk"])
         self.assertIs(again["walk"], got["walk"])  # reused, not appended twice
         linked = library.load_actions(self.path, ["hit"], link=True)
@@ -148,10 +149,10 @@ class Library(unittest.TestCase):
         """Saving while the session holds other actions named like library ones changes neither."""
         self._save_all()
         local_walk = self.actions["walk"]
-        npoints = sum(len(fc.keyframe_points) for fc in local_walk.fcurves)
+        npoints = sum(len(fc.keyframe_points) for fc in action_api.curves(local_walk))
         library.save_action(self.actions["stand"], self.path)
         self.assertEqual(local_walk.name, "walk")
-        self.assertEqual(sum(len(fc.keyframe_points) for fc in local_walk.fcurves), npoints)
+        self.assertEqual(sum(len(fc.keyframe_points) for fc in action_api.curves(local_walk)), npoints)
         self.assertEqual(sorted(library.library_names(self.path)), ["hit", "stand", "walk"])
 
     def test_operators(self):
@@ -166,7 +167,7 @@ class Library(unittest.TestCase):
         self.assertIn("missing", str(err.exception))
         obj = C.make_character("hero")
         obj.animation_data_create()
-        obj.animation_data.action = self.actions["stand"]
+        action_api.assign_action(obj, self.actions["stand"])
         bpy.context.view_layer.objects.active = obj
         self.assertEqual(bpy.ops.reenact.library_save(library=self.path, tags="idle, hand-keyed"),
                          {'FINISHED'})

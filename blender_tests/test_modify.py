@@ -8,6 +8,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _harness  # noqa: E402
 
 import bpy  # noqa: E402
+from reenact.blender import actions as action_api  # noqa: E402
 import numpy as np  # noqa: E402
 
 WALK = _harness.shared_path("data", "mocap", "bandai_dataset-1_walk_normal_001.bvh")
@@ -58,7 +59,7 @@ def _armature(name, motion, action_name):
     for pb in obj.pose.bones:
         pb.rotation_mode = 'QUATERNION'
     played = rebase(motion, ops_modify.skeleton_from_armature(obj))
-    src = bpy.data.actions.new(action_name + ".tmp")
+    src = action_api.new_action(action_name + ".tmp")
     act = ops_modify.write_action(obj, src, played, "x")
     act.name = action_name
     bpy.data.actions.remove(src)
@@ -76,7 +77,7 @@ def _world_heads(obj, bone, frames):
 
 
 def _curves(action):
-    return {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points] for fc in action.fcurves}
+    return {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points] for fc in action_api.curves(action)}
 
 
 @unittest.skipIf(WALK is None, "../shared/data/mocap/bandai_dataset-1_walk_normal_001.bvh absent")
@@ -128,9 +129,9 @@ class Modify(unittest.TestCase):
         worst_before = worst_after = 0.0
         for ph in phases[:6]:
             frames = np.arange(ph.start, ph.end + 1) + 1
-            obj.animation_data.action = new
+            action_api.assign_action(obj, new)
             p = _world_heads(obj, bone[ph.leg], frames)
-            obj.animation_data.action = act
+            action_api.assign_action(obj, act)
             q = _world_heads(obj, bone[ph.leg], frames)
             worst_after = max(worst_after, np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1).sum())
             worst_before = max(worst_before, np.linalg.norm(np.diff(q[:, :2], axis=0), axis=1).sum())
@@ -151,10 +152,10 @@ class Modify(unittest.TestCase):
         p = _world_heads(obj, "Foot_L", frames)
         self.assertLess(np.linalg.norm(p[:, :2] - p[0, :2], axis=1).max(), 1e-4)
         # the right foot had no constraint: untouched far from the left one's phase
-        obj.animation_data.action = act
+        action_api.assign_action(obj, act)
         far = [f for f in range(1, slid.n_frames + 1) if abs(f - frames[0]) > 40 and abs(f - frames[-1]) > 40]
         q = _world_heads(obj, "Foot_R", far[:20])
-        obj.animation_data.action = bpy.data.actions["walk_slid.feet"]
+        action_api.assign_action(obj, bpy.data.actions["walk_slid.feet"])
         r = _world_heads(obj, "Foot_R", far[:20])
         self.assertLess(np.abs(q - r).max(), 1e-4)
 
@@ -176,7 +177,7 @@ class Modify(unittest.TestCase):
         got = np.array(obj.pose.bones["UpperArm_R"].rotation_quaternion)
         self.assertGreater(abs(np.dot(got, goal)), 1 - 1e-6)
         scene.frame_set(1)
-        orig = bpy.data.actions["walk"].fcurves.find('pose.bones["UpperArm_R"].rotation_quaternion', index=1)
+        orig = action_api.find_fcurve(bpy.data.actions["walk"], 'pose.bones["UpperArm_R"].rotation_quaternion', 1)
         self.assertAlmostEqual(obj.pose.bones["UpperArm_R"].rotation_quaternion[1], orig.evaluate(1), places=5)
         # a second keyframe added while the warp result plays joins the first one
         scene.frame_set(120)
@@ -239,10 +240,10 @@ class Modify(unittest.TestCase):
                                                   (36, quat.mul(pitch[None], q0), r0 + [0, -0.8, -0.75])], fps=30)
         from reenact.core.motion import rebase
         fall = rebase(fall, ops_modify.skeleton_from_armature(obj))
-        src = bpy.data.actions.new("tmp")
+        src = action_api.new_action("tmp")
         fall_action = ops_modify.write_action(obj, src, fall, "x")
         fall_action.name = "fall"
-        obj.animation_data.action = walk
+        action_api.assign_action(obj, walk)
         self._select(obj)
         self.assertEqual(bpy.ops.reenact.join_action(action="fall", frame=100, blend=10), {'FINISHED'})
         new = obj.animation_data.action
@@ -261,7 +262,7 @@ class Modify(unittest.TestCase):
 
         slid = inject_sliding(self.motion, speed_gain=1.10, wobble=0.02)
         obj, act = _armature("walker", slid, "walk")
-        obj.animation_data.action = None
+        action_api.assign_action(obj, None)
         schedule_nla.build(obj, sch.parse_text("1 walk\n"), {"walk": act})
         self._select(obj)
         self.assertEqual(bpy.ops.reenact.fix_foot_contact(), {'FINISHED'})

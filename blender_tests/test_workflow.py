@@ -13,6 +13,7 @@ import _harness  # noqa: E402
 import _shotclip  # noqa: E402
 
 import bpy  # noqa: E402
+from reenact.blender import actions as action_api  # noqa: E402
 import numpy as np  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 
@@ -352,7 +353,7 @@ class TrackActor(unittest.TestCase):
         self.assertEqual(list(meta["frame_range"]), [1, _shotclip.FRAMES])
         self.assertEqual(len(meta["residuals"]), _shotclip.FRAMES)
         self.assertIn("floor_contact:foot.L", list(meta["constraints"]))
-        paths = {c.data_path for c in action.fcurves}
+        paths = {c.data_path for c in action_api.curves(action)}
         self.assertIn('pose.bones["thigh.L"].rotation_quaternion', paths)
         self.assertIn('pose.bones["pelvis"].location', paths)
         mean, worst, root = self._curve_errors(robot, action)
@@ -375,7 +376,7 @@ class TrackActor(unittest.TestCase):
         r = bpy.ops.reenact.track_actor(save_library=False, on_cancel='KEEP', stop_after_frames=5)
         self.assertEqual(r, {'FINISHED'})
         # the frames done (and the keyframe poses), not the whole range
-        keyed = {int(k.co[0]) for c in robot.animation_data.action.fcurves for k in c.keyframe_points}
+        keyed = {int(k.co[0]) for c in action_api.curves(robot.animation_data.action) for k in c.keyframe_points}
         self.assertGreater(len(keyed), 2)
         self.assertLess(len(keyed), _shotclip.FRAMES)
 

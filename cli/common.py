@@ -43,6 +43,38 @@ def _ensure_built_locked(quiet):
         log("reenact: building native core (incremental) ...")
     _run_quiet(["cmake", "--build", BUILD_DIR, "-j", str(min(2, os.cpu_count() or 1))],
                "native build")
+    _stamp_native()
+
+
+def _stamp_native():
+    """addon/reenact/_native.build.json: when and from which commit the module was built (the
+    add-on's native.describe() says it), rewritten only when the module file changed."""
+    import glob
+    import json
+
+    for so in glob.glob(os.path.join(ADDON_DIR, "_native.*.so")):
+        stamp = os.path.join(ADDON_DIR, "_native.build.json")
+        mtime = int(os.path.getmtime(so))
+        try:
+            with open(stamp) as f:
+                if json.load(f).get("mtime") == mtime:
+                    return
+        except (OSError, ValueError):
+            pass
+        git = lambda *a: subprocess.run(["git", "-C", ROOT, *a], stdout=subprocess.PIPE,
+                                        stderr=subprocess.DEVNULL, text=True).stdout.strip()
+        commit = git("rev-parse", "--short", "HEAD") or "no git"
+        if git("status", "--porcelain", "--untracked-files=no", "--", "native", "CMakeLists.txt"):
+            commit += " + uncommitted native changes"
+        import hashlib
+
+        with open(so, "rb") as f:
+            sha = hashlib.sha256(f.read()).hexdigest()
+        data = {"mtime": mtime, "sha256": sha, "file": os.path.basename(so), "commit": f"commit {commit}",
+                "built": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(mtime))}
+        with open(stamp + ".tmp", "w") as f:
+            json.dump(data, f)
+        os.replace(stamp + ".tmp", stamp)
 
 
 def _run_quiet(cmd, what):
@@ -78,10 +110,38 @@ def blender_env(extra=None):
     return env
 
 
-def blender_command(script, script_args=(), gui=False, factory=True):
-    if shutil.which(BLENDER) is None and not os.path.exists(BLENDER):
-        raise ReenactError(f"Blender not found ('{BLENDER}'); install Debian's 'blender' or set REENACT_BLENDER")
-    cmd = [BLENDER]
+# `--blender` names: Debian's Blender, or PyPI's bpy in a project venv (requirements/<venv>.txt)
+BPY_VENVS = {"4.5": "bpy-4.5", "5": "bpy-5.0", "5.0": "bpy-5.0"}
+
+
+def blender_for(name):
+    """The REENACT_BLENDER value for a `--blender` name: 'system' -> the blender binary, '4.5' /
+    '5' -> the venv's python (the venv made first if missing, by requirements/ensure_venv.sh)."""
+    if name == "system":
+        return os.environ.get("REENACT_SYSTEM_BLENDER", "blender")
+    if name not in BPY_VENVS:
+        raise ReenactError(f"--blender {name}: expected one of system, {', '.join(BPY_VENVS)}")
+    proc = subprocess.run([os.path.join(ROOT, "requirements", "ensure_venv.sh"), BPY_VENVS[name]],
+                          stdout=subprocess.PIPE, text=True)
+    if proc.returncode != 0:
+        raise ReenactError(f"--blender {name}: could not make .venv/{BPY_VENVS[name]} (see above)")
+    return proc.stdout.strip().splitlines()[-1]
+
+
+def is_bpy_module(blender):
+    """A venv python running Blender as a module, rather than a Blender binary."""
+    return os.path.basename(blender).startswith("python")
+
+
+def blender_command(script, script_args=(), gui=False, factory=True, blender=None):
+    blender = blender or os.environ.get("REENACT_BLENDER", BLENDER)
+    if shutil.which(blender) is None and not os.path.exists(blender):
+        raise ReenactError(f"Blender not found ('{blender}'); install Debian's 'blender' or set REENACT_BLENDER")
+    if is_bpy_module(blender):  # bpy: no GUI, no command line of Blender's own
+        if gui:
+            raise ReenactError(f"{script}: needs Blender's GUI; Blender as a Python module ({blender}) has none")
+        return [blender, os.path.join(ROOT, "jobs", "bpy_module.py"), script, "--", *script_args]
+    cmd = [blender]
     if not gui:
         cmd.append("-b")
     if factory:

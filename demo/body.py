@@ -8,16 +8,13 @@ interference check uses; the caller hides them in render.
 """
 import importlib.util
 import os
-import shutil
 import sys
-import tempfile
-import zipfile
 
 import bpy
 import numpy as np
 
 from cli.common import ROOT
-from reenact.blender import armature
+from reenact.blender import armature, compat
 from reenact.core import skeleton_map as SM
 
 FILM_SCRIPT = os.path.join(ROOT, "bench", "synthetic", "film.py")
@@ -58,16 +55,10 @@ def _source_meshes():
         pass
     if not available():
         raise RuntimeError(f"{ZAE} missing: install Debian's assimp-testmodels for the human body")
-    before = set(bpy.data.objects)
-    tmp = tempfile.mkdtemp(prefix="reenact-human-")
-    try:
-        with zipfile.ZipFile(ZAE) as z:
-            z.extract("human.dae", tmp)
-        if 'FINISHED' not in bpy.ops.wm.collada_import(filepath=os.path.join(tmp, "human.dae")):
-            raise RuntimeError(f"{ZAE}: Blender's Collada importer did not finish")
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    new = [o for o in bpy.data.objects if o not in before]
+    try:  # Collada where the Blender has it, else a .blend converted once by the system Blender
+        new = _film().import_human(os.path.join(ROOT, "build", "cache", "human"))
+    except SystemExit as exc:
+        raise RuntimeError(str(exc)) from None
     body = next((o for o in new if o.name.startswith("human-base")), None)
     eyes = next((o for o in new if o.name.startswith("human-highpolyeyes")), None)
     if body is None:
@@ -93,7 +84,7 @@ def _material(name, color, roughness):
     bsdf = mat.node_tree.nodes.get("Principled BSDF")
     bsdf.inputs["Base Color"].default_value = (*color, 1.0)
     bsdf.inputs["Roughness"].default_value = roughness
-    bsdf.inputs["Specular"].default_value = 0.3
+    compat.principled_input(bsdf, "Specular").default_value = 0.3
     mat.diffuse_color = (*color, 1.0)
     return mat
 

@@ -8,7 +8,7 @@ import bpy
 
 from jobs.blender_scene import save_atomic
 from reenact import native
-from reenact.blender import props
+from reenact.blender import compat, props
 from reenact.core import shot as shotfmt
 
 
@@ -37,7 +37,7 @@ def main(argv):
         if len(actors) > 1:
             fail(f"{path}: several robot models ({', '.join(o.name for o in actors)}); choose one with --armature")
         obj = actors[0]
-    for o in bpy.context.view_layer.objects:
+    for o in compat.view_layer_objects(bpy.context.view_layer):
         o.select_set(False)
     bpy.context.view_layer.objects.active = obj
     obj.select_set(True)

@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from jobs import blender_scene
-from reenact.blender import actions
+from reenact.blender import actions, compat
 from reenact.blender import library
 from reenact.blender import armature
 from reenact.core import trackjob
@@ -153,7 +153,7 @@ def bake_timeline(context, obj, frames):
     ml = np.array(obj.data.bones[skel.names[0]].matrix_local)
     motion = Motion(skel, ml[:3, 3] + loc @ ml[:3, :3].T, rot,
                     fps=scene.render.fps / scene.render.fps_base, frame_start=int(frames[0]))
-    source = bpy.data.actions.new(f"{obj.name}.timeline")
+    source = actions.new_action(f"{obj.name}.timeline")
     for tr in obj.animation_data.nla_tracks:
         tr.mute = True
     action = ops_modify.write_action(obj, source, motion, "baked")
@@ -185,7 +185,7 @@ def keep_ranges(obj, source, fixed, ranges, blend=4):
 
 def run_operator(context, obj, op, **kw):
     view_layer = context.view_layer
-    for o in view_layer.objects:
+    for o in compat.view_layer_objects(view_layer):
         o.select_set(False)
     view_layer.objects.active = obj
     obj.select_set(True)

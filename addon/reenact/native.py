@@ -56,6 +56,42 @@ def status():
     return _error
 
 
+def _sha256(path):
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def describe():
+    """Which native module the add-on loaded: its file, Python ABI, when and from which commit it
+    was built (_native.build.json beside it, written by `./reenact build`), and its libraries."""
+    _load()
+    if _module is None:
+        return _error
+    path = _module.__file__
+    abi = os.path.basename(path).split(".")[1] if os.path.basename(path).count(".") >= 2 else "?"
+    built, commit = None, "unknown commit"
+    try:
+        import json
+
+        with open(os.path.join(os.path.dirname(path), "_native.build.json")) as f:
+            stamp = json.load(f)
+        if stamp.get("sha256") == _sha256(path):  # the stamp is of this very file (an unzipped copy too)
+            built, commit = stamp["built"], stamp["commit"]
+    except (OSError, ValueError, KeyError):
+        pass
+    if built is None:
+        import time
+
+        built = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(os.path.getmtime(path)))
+    return (f"{_module.build_info()}; {path} (Python ABI {abi}, in Python "
+            f"{sys.version_info.major}.{sys.version_info.minor}; built {built}, {commit})")
+
+
 def require():
     _load()
     if _module is None:
@@ -67,3 +103,5 @@ def report_status_to_console():
     _load()
     if _module is None:
         print(f"reenact: {_error}", file=sys.stderr)
+    else:
+        print(f"reenact: native module loaded: {describe()}", file=sys.stderr)

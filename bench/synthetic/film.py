@@ -19,6 +19,7 @@ import numpy as np
 from mathutils import Matrix
 
 ZAE = "/usr/share/assimp/models/Collada/human.zae"
+ADDON_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "addon")
 
 
 def say(msg):
@@ -32,15 +33,65 @@ def args():
     return argv
 
 
-def load_mesh(cache_dir):
+# Run by the system Blender (which has Collada) to turn human.dae into a .blend that a Blender
+# without Collada can append: only the two meshes, transforms applied, saved atomically.
+_CONVERT = """
+import os, sys, bpy
+dae, out, addon_dir = sys.argv[sys.argv.index("--") + 1:]
+sys.path.insert(0, addon_dir)
+from reenact.blender import compat
+bpy.ops.wm.read_homefile(use_empty=True)
+assert compat.import_dae(dae), "no Collada importer in " + bpy.app.version_string
+keep = [o for o in bpy.data.objects if o.name in ("human-base", "human-highpolyeyes")]
+for o in keep:
+    o.data.transform(o.matrix_world)
+for o in list(bpy.data.objects):
+    if o not in keep:
+        bpy.data.objects.remove(o)
+for o in keep:
+    o.matrix_world.identity()
+bpy.ops.wm.save_as_mainfile(filepath=out + ".tmp.blend", compress=True)
+os.replace(out + ".tmp.blend", out)
+"""
+
+
+def _human_dae(cache_dir):
     dae = os.path.join(cache_dir, "human.dae")
     if not os.path.exists(dae):
         if not os.path.exists(ZAE):
             raise SystemExit(f"reenact: film: {ZAE} missing: install Debian's assimp-testmodels")
         os.makedirs(cache_dir, exist_ok=True)
         with zipfile.ZipFile(ZAE) as z:
-            z.extract("human.dae", cache_dir)
-    bpy.ops.wm.collada_import(filepath=dae)
+            z.extract("human.dae", cache_dir + "/.tmp")
+        os.replace(os.path.join(cache_dir, ".tmp", "human.dae"), dae)
+    return dae
+
+
+def import_human(cache_dir):
+    """Bring the MakeHuman mesh into bpy.data; returns the new objects. Blender 3.4 .. 4.5 import
+    the Collada file; 5.0 removed Collada, so there the mesh is appended from cache_dir/human.blend,
+    which the system Blender (Debian's, with Collada) converts once and every later run reuses."""
+    before = set(bpy.data.objects)
+    dae = _human_dae(cache_dir)
+    from reenact.blender import compat  # the add-on is enabled in every Blender that runs this
+
+    if not compat.import_dae(dae):
+        blend = os.path.join(cache_dir, "human.blend")
+        if not os.path.exists(blend):
+            import subprocess
+            proc = subprocess.run(["blender", "-b", "--factory-startup", "--python-exit-code", "1",
+                                   "--python-expr", _CONVERT, "--", dae, blend, ADDON_DIR],
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            if proc.returncode != 0 or not os.path.exists(blend):
+                raise SystemExit(f"reenact: film: {dae}: the system Blender could not convert it to "
+                                 f"{blend} (Blender {bpy.app.version_string} has no Collada importer)")
+        with bpy.data.libraries.load(blend, link=False) as (src, dst):
+            dst.objects = [n for n in src.objects if n in ("human-base", "human-highpolyeyes")]
+    return [o for o in bpy.data.objects if o not in before]
+
+
+def load_mesh(cache_dir):
+    import_human(cache_dir)
     body = bpy.data.objects["human-base"]
     eyes = bpy.data.objects.get("human-highpolyeyes")
     for o in [body, eyes]:

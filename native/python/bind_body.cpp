@@ -41,7 +41,7 @@ void set_pose_rotations(Pose& p, const py::handle& obj) {
 
 void wrap_body(py::module_& m) {
   // ------------------------------------------------------------------ Model
-  py::class_<Model>(m, "Model",
+  py::class_<Model>(m, "Model", py::module_local(),
                     "Robot model (seed 2.1): segments in depth-first order, joints, limits, solids.\n"
                     "World Z up, metres, facing -Y; segment frame +Y along the bone (Blender bone rest).")
       .def(py::init<>())
@@ -170,7 +170,7 @@ void wrap_body(py::module_& m) {
         "Standard-human topology with lengths/directions from measured rest joints (world, Z up, facing -Y).");
 
   // ------------------------------------------------------------------ Pose
-  py::class_<Pose>(m, "Pose", "Per-segment unit quaternion (wxyz) relative to rest + root translation (world).")
+  py::class_<Pose>(m, "Pose", py::module_local(), "Per-segment unit quaternion (wxyz) relative to rest + root translation (world).")
       .def(py::init([](const Model& mo) { return Pose::rest(mo); }), py::arg("model"), "the rest pose")
       .def_property("rotations", &pose_rotations, &set_pose_rotations, "(n, 4) wxyz, relative to rest")
       .def_property(

@@ -29,7 +29,7 @@ void set_camera_field(Camera& c, T Camera::*field, T value) {
 }  // namespace
 
 void wrap_camera(py::module_& m) {
-  py::class_<Camera>(m, "Camera",
+  py::class_<Camera>(m, "Camera", py::module_local(),
                      "Pinhole camera, OpenCV convention (x right, y down, z forward): "
                      "pixel = (f x/z + cx, f y/z + cy)")
       .def(py::init([](double f, double cx, double cy, int w, int h, const py::object& cfw) {

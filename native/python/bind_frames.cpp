@@ -49,7 +49,7 @@ py::array_t<float> mat_to_numpy(const cv::Mat& m) {
 }  // namespace
 
 void wrap_frames(py::module_& m) {
-  py::class_<Clip>(m, "Clip",
+  py::class_<Clip>(m, "Clip", py::module_local(),
                    "A film clip read by frame number (0-based): grey float frames, image pyramids with gradients, "
                    "decoded once and kept in a bounded cache. `path`: video file, image-sequence pattern "
                    "('img_%04d.png') or the first file of a numbered sequence.")

@@ -119,7 +119,7 @@ def import_bvh(obj, path, name=None, mapping_path=None, frame_start=1):
     direct = all(j.name in by_export or j.name in by_bone for j in data.joints) and len(data.joints) == len(bones)
     n = data.n_frames
     frames = np.arange(n, dtype=float) + frame_start
-    action = bpy.data.actions.new(name or os.path.splitext(os.path.basename(path))[0])
+    action = actions.new_action(name or os.path.splitext(os.path.basename(path))[0])
     root = bones[0]
     try:
         if direct:

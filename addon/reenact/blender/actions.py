@@ -1,33 +1,48 @@
 """The one Action adapter: every read and write of Actions and their F-curves in the add-on goes
-through these few functions, so a Blender version that changes the Action API (4.4+ slotted
-actions, where F-curves live in layers/strips/channel bags) changes this file only.
-Today's API (Blender 3.4): `action.fcurves`, groups by name."""
+through these few functions, and they go through compat.py, so the Action API's versions
+(3.4's flat `action.fcurves`, 4.4+'s slots / layers / channelbags) stay out of the rest.
+`owner` is the ID (object) the Action animates, when known: on 4.4+ it picks the slot."""
+from . import compat
 
 
-def fcurves(action):
-    """The F-curves of an Action (an iterable)."""
-    return action.fcurves
+def new_action(name, id_type='OBJECT'):
+    """A new empty Action meant for IDs of `id_type` (an object by default)."""
+    return compat.new_action(name, id_type)
 
 
-def find_fcurve(action, data_path, index=0):
-    return action.fcurves.find(data_path, index=index)
+def curves(action, owner=None):
+    """The F-curves of an Action (a list)."""
+    return compat.action_fcurves(action, owner)
 
 
-def new_fcurve(action, data_path, index=0, group=""):
-    """A new F-curve (the channel must not exist yet), in the action group `group`."""
-    return action.fcurves.new(data_path, index=index, action_group=group or "")
+def groups(action, owner=None):
+    """The Action's channel groups (a list)."""
+    return compat.fcurve_groups(action, owner)
 
 
-def ensure_fcurve(action, data_path, index=0, group=""):
-    return find_fcurve(action, data_path, index) or new_fcurve(action, data_path, index, group)
+def find_fcurve(action, data_path, index=0, owner=None):
+    return compat.find_fcurve(action, data_path, index, owner)
+
+
+def new_fcurve(action, data_path, index=0, group="", owner=None):
+    """A new F-curve (the channel must not exist yet), in the channel group `group`."""
+    if compat.find_fcurve(action, data_path, index, owner) is not None:
+        raise RuntimeError(f"F-curve {data_path}[{index}] already exists in action {action.name}")
+    return compat.ensure_fcurve(action, data_path, index, group or None, owner)
+
+
+def ensure_fcurve(action, data_path, index=0, group="", owner=None):
+    return compat.ensure_fcurve(action, data_path, index, group or None, owner)
 
 
 def remove_fcurve(action, fcurve):
-    action.fcurves.remove(fcurve)
+    compat.remove_fcurve(action, fcurve)
 
 
 def assign_action(obj, action):
-    """Make `action` the active Action of `obj` (creating its animation data)."""
-    if obj.animation_data is None:
-        obj.animation_data_create()
-    obj.animation_data.action = action
+    """Make `action` (or None) the active Action of `obj`, playing the slot meant for it."""
+    return compat.assign_action(obj, action)
+
+
+def action_id_type(action):
+    return compat.action_id_type(action)

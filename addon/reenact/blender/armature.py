@@ -16,7 +16,7 @@ import numpy as np
 from ..core import posecurve, rig, solids
 from . import prefs
 from ..core.errors import ReenactError
-from . import actions
+from . import actions, compat
 from mathutils import Matrix
 
 SOLIDS_SUFFIX = " Solids"
@@ -203,9 +203,9 @@ def action_samples(obj, action):
     """{frame: {"pose", "residual"}} read back from a tracked Action (for sub-range re-tracks)."""
     rm = _rig_map(obj)
     root_bone = _root_bone(obj)
-    fc = {(c.data_path, c.array_index): c for c in actions.fcurves(action)}
+    fc = {(c.data_path, c.array_index): c for c in actions.curves(action)}
     frames = set()
-    for c in actions.fcurves(action):
+    for c in actions.curves(action):
         frames.update(int(round(k.co[0])) for k in c.keyframe_points)
     out = {}
     for f in sorted(frames):
@@ -239,8 +239,7 @@ def action_from_samples(obj, samples, name):
     rm = _rig_map(obj)
     root_bone = _root_bone(obj)
     frames = sorted(samples)
-    action = bpy.data.actions.new(name)
-    action.id_root = 'OBJECT'
+    action = actions.new_action(name)
     per_bone = {}
     for f in frames:
         for bone, (q, loc) in rm.bone_pose(samples[f]["pose"]).items():
@@ -282,7 +281,7 @@ def _solid_material():
         return mat
     mat = bpy.data.materials.new("Reenact Solids")
     mat.diffuse_color = (0.85, 0.55, 0.3, 0.6)  # viewport: see-through over the clip
-    mat.blend_method = 'BLEND'
+    compat.set_blend_transparent(mat)
     mat.use_nodes = True
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     bsdf = nodes.get("Principled BSDF")
@@ -380,7 +379,7 @@ def create_robot_armature(context, desc, name="Robot", location=(0, 0, 0)):
     context.scene.collection.objects.link(obj)
     # not show_in_front: Blender 3.4 then hides the solids drawn at the same place
     view_layer = context.view_layer
-    for o in view_layer.objects:
+    for o in compat.view_layer_objects(view_layer):
         o.select_set(False)
     view_layer.objects.active = obj
     obj.select_set(True)

@@ -31,7 +31,8 @@ running the add-on's tests under bpy 4.5.18 and 5.0.1 (PyPI), with the function 
   4.2  Material.blend_method replaced by surface_render_method (EEVEE Next) ... set_blend_transparent
   4.x  view_layer.objects yields None right after objects are removed/linked ... view_layer_objects
   5.0  ImageFormatSettings.file_format 'FFMPEG' needs media_type = 'VIDEO' first .. set_video_output
-  5.0  Collada (.dae) import removed (bpy.ops.wm.collada_import) ............. has_operator
+  5.0  ID names 63 -> 255 bytes (NLA names stay 63) ............ id_name_max_bytes, nla_name_max_bytes
+  5.0  Collada (.dae) import removed (wm.collada_import) ........... has_operator, import_dae
   5.0  Material.use_nodes / World.use_nodes deprecated (warning; gone in 6.0) .. not yet needed
 
 `REENACT_COMPAT=legacy` in the environment forces the legacy branch whatever the Blender (only
@@ -191,6 +192,17 @@ def new_nla_strip(track, name, start, action, owner=None):
     return strip
 
 
+def id_name_max_bytes():
+    """The longest ID (Action, Object) name in bytes: 63 on 3.4 .. 4.5, 255 from 5.0 (read from
+    the RNA: ID.name's length_max counts the closing NUL)."""
+    return bpy.types.ID.bl_rna.properties["name"].length_max - 1
+
+
+def nla_name_max_bytes():
+    """NLA track and strip names: 63 bytes on 3.4 .. 5.0."""
+    return bpy.types.NlaStrip.bl_rna.properties["name"].length_max - 1
+
+
 # ---------------------------------------------------------------- scene
 
 def view_layer_objects(view_layer):
@@ -245,6 +257,16 @@ def has_operator(idname):
         getattr(getattr(bpy.ops, mod), op).get_rna_type()
     except (KeyError, AttributeError):
         return False
+    return True
+
+
+def import_dae(filepath):
+    """Import a Collada (.dae) file into the current scene. False where this Blender has no
+    Collada importer (5.0 removed it): the caller finds another way in."""
+    if not has_operator("wm.collada_import"):
+        return False
+    if 'FINISHED' not in bpy.ops.wm.collada_import(filepath=filepath):
+        raise RuntimeError(f"{filepath}: Blender's Collada importer did not finish")
     return True
 
 

@@ -249,7 +249,7 @@ def _deforms(obj):
         if a is None:
             continue
         if a.drivers or len(a.nla_tracks) or (a.action and any(
-                not fc.data_path.startswith(("location", "rotation", "scale", "delta_")) for fc in actions.fcurves(a.action))):
+                not fc.data_path.startswith(("location", "rotation", "scale", "delta_")) for fc in actions.curves(a.action))):
             return True
     # modifiers that change with time on their own (no curves): a wave, physics, geometry nodes
     return any(m.type not in ('SUBSURF', 'MIRROR', 'BEVEL', 'SOLIDIFY', 'ARRAY', 'TRIANGULATE',

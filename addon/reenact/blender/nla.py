@@ -27,7 +27,7 @@ from ..core import schedule as sch
 from ..core.timeline import fill_repeats, mirror_name
 from ..core.errors import ReenactError
 from . import actions as action_api  # (`actions` is a parameter name here)
-from . import library
+from . import compat, library
 from mathutils import Euler
 
 TRACK_PREFIX = "reenact "
@@ -59,7 +59,7 @@ def _sample(action, bone_names, f0, f1):
     """{bone: {channel: [[v per frame] per index]}} for integer frames f0..f1 of the action."""
     out = {}
     frames = range(f0, f1 + 1)
-    for fc in action_api.fcurves(action):
+    for fc in action_api.curves(action):
         bone, channel = _bone_of(fc.data_path)
         if bone is None or bone not in bone_names:
             continue
@@ -169,7 +169,7 @@ class _Line:
 
 
 def _write_action(name, frames, per_bone):
-    act = bpy.data.actions.new(name)
+    act = action_api.new_action(name)
     for bone, chans in per_bone.items():
         for channel, comps in chans.items():
             path = f'pose.bones["{bone}"].{channel}'
@@ -193,14 +193,15 @@ def resolve_actions(schedule, library_path=None, link=False):
     if library_path:
         have = set(library.library_names(library.resolve_path(library_path)))
         local = {a.name for a in bpy.data.actions if not a.get(DERIVED_KEY)}
-        sch.check_actions(schedule, have | local)
+        sch.check_actions(schedule, have | local, compat.id_name_max_bytes())
         from_lib = [n for n in names if n in have]
         found = library.load_actions(library_path, from_lib, link=link) if from_lib else {}
         for n in names:
             if n not in found:
                 found[n] = bpy.data.actions[n]
         return found
-    sch.check_actions(schedule, [a.name for a in bpy.data.actions if not a.get(DERIVED_KEY)])
+    sch.check_actions(schedule, [a.name for a in bpy.data.actions if not a.get(DERIVED_KEY)],
+                      compat.id_name_max_bytes())
     return {n: bpy.data.actions[n] for n in names}
 
 
@@ -209,13 +210,13 @@ def build(obj, schedule, actions):
     Returns the new NLA tracks in schedule order."""
     if obj is None or obj.type != 'ARMATURE':
         raise ScheduleBuildError(f"'{getattr(obj, 'name', obj)}' is not an armature (a character)")
-    sch.check_actions(schedule, actions.keys())
+    sch.check_actions(schedule, actions.keys(), compat.id_name_max_bytes())
     arm = obj.data
     root = root_bone(arm)
     bone_names = {b.name for b in arm.bones}
     lines = [_Line(ln, actions[ln.action]) for ln in schedule.lines]
     for pl in lines:
-        if not any(_bone_of(fc.data_path)[0] in bone_names for fc in action_api.fcurves(pl.action)):
+        if not any(_bone_of(fc.data_path)[0] in bone_names for fc in action_api.curves(pl.action)):
             raise sch.ScheduleError(schedule.path, pl.line.line, pl.line.action_column,
                                     f"action '{pl.line.action}' animates no bone of "
                                     f"'{obj.name}' (made for another rig?)")
@@ -282,6 +283,13 @@ def build(obj, schedule, actions):
                                     v = values[i]
                                 per_bone[bone][channel][j].append(v)
                 cycle_state = _state(carry @ root_src[-1], rest_rot_inv)
+            end = ln.start + (frames[-1] - frames[0]) / ln.speed
+            if end > sch.FRAME_MAX:  # needs the action's length: not checkable in core/schedule.py
+                raise sch.ScheduleError(schedule.path, ln.line, ln.start_column,
+                                        f"this line ends at frame {end:.0f} (START + the action's "
+                                        f"{frames[-1] - frames[0]:.0f} frames / speed), past Blender's "
+                                        f"last frame {sch.FRAME_MAX}")
+            # Blender cuts names to 63 bytes (NLA; IDs before 5.0): lookups go by DERIVED_KEY
             name = f"{obj.name}.{k:02d}.{ln.action}"
             act = _write_action(name, frames, per_bone)
             created_actions.append(act)
@@ -296,7 +304,7 @@ def build(obj, schedule, actions):
             track = ad.nla_tracks.new()
             created_tracks.append(track)
             track.name = f"{TRACK_PREFIX}{k:02d} {ln.action}"
-            strip = track.strips.new(name, ln.start, act)
+            strip = compat.new_nla_strip(track, name, ln.start, act, owner=obj)
             strip.blend_type = 'REPLACE'
             strip.extrapolation = 'HOLD' if k == 0 else 'HOLD_FORWARD'
             strip.scale = 1.0 / ln.speed
@@ -309,10 +317,10 @@ def build(obj, schedule, actions):
                 bpy.data.actions.remove(a)
         if ad.action is not None and not ad.action.get(DERIVED_KEY):
             ad.action.use_fake_user = True  # the artist's action stays in the file
-        ad.action = None
+        action_api.assign_action(obj, None)
         # Derived actions key quaternions (an Euler source is converted when sampled).
         for act in created_actions:
-            for fc in action_api.fcurves(act):
+            for fc in action_api.curves(act):
                 bone, channel = _bone_of(fc.data_path)
                 pb = obj.pose.bones.get(bone)
                 if channel == "rotation_quaternion" and pb and pb.rotation_mode != 'QUATERNION':
@@ -373,7 +381,7 @@ def bake(obj, frame_start=None, frame_end=None, name=None, replace=True):
     if replace:
         for t in tracks:
             t.mute = True
-        ad.action = act
+        action_api.assign_action(obj, act)
     return act
 
 

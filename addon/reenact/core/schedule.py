@@ -27,6 +27,9 @@ from .errors import ReenactError
 MAX_BYTES = 4 * 1024 * 1024  # a schedule is a few hundred lines; anything this big is a mistake
 OPTIONS = ("blend", "repeat", "mirror", "hold", "inplace")
 _FLAGS = ("mirror", "hold", "inplace")
+# Blender's frame range (the same on 3.4 .. 5.0; jobs/probe_limits.py): frame_current goes
+# -1048574..1048574; an NLA strip outside it can never play, and NlaStrips.new() takes a C int.
+FRAME_MIN, FRAME_MAX = -1048574, 1048574
 
 
 class ScheduleError(ReenactError):
@@ -49,6 +52,7 @@ class ScheduleLine:
     inplace: bool = False
     line: int = 0            # 1-based line in the file
     action_column: int = 0   # 1-based column of ACTION (for later "unknown action" errors)
+    start_column: int = 1    # 1-based column of START (for later "ends past the frame range")
 
 
 @dataclass
@@ -115,13 +119,17 @@ def parse_text(text, path="<schedule>"):
         if start is None:
             raise ScheduleError(path, lineno, col,
                                 f"expected a start frame (an integer), found '{tok}'")
+        if not FRAME_MIN <= start <= FRAME_MAX:
+            raise ScheduleError(path, lineno, col,
+                                f"expected a start frame within Blender's frame range "
+                                f"{FRAME_MIN}..{FRAME_MAX}, found {start}")
         if len(toks) < 2:
             raise ScheduleError(path, lineno, len(raw.rstrip()) + 2,
                                 "expected an action name after the start frame")
         acol, action, quoted = toks[1]
         if not quoted and (_number(action) is not None or "=" in action):
             raise ScheduleError(path, lineno, acol, f"expected an action name, found '{action}'")
-        entry = ScheduleLine(start=start, action=action, line=lineno, action_column=acol)
+        entry = ScheduleLine(start=start, action=action, line=lineno, action_column=acol, start_column=col)
         rest = toks[2:]
         if rest and "=" not in rest[0][1] and rest[0][1] not in _FLAGS and not rest[0][2]:
             scol, stok, _ = rest[0]
@@ -204,10 +212,17 @@ def parse_file(path):
     return parse_text(decode(data, path), path)
 
 
-def check_actions(schedule, known):
-    """Raise at the first line whose action is not in `known` (names of available actions)."""
+def check_actions(schedule, known, max_name_bytes=None):
+    """Raise at the first line whose action is not in `known` (names of available actions).
+    `max_name_bytes`: the Blender's longest ID name (63 bytes before 5.0, 255 from 5.0): a
+    longer ACTION can never name an Action there."""
     known = set(known)
     for ln in schedule.lines:
+        size = len(ln.action.encode("utf-8"))
+        if max_name_bytes and size > max_name_bytes and ln.action not in known:
+            raise ScheduleError(schedule.path, ln.line, ln.action_column,
+                                f"action name is {size} bytes long; Blender's Action names hold at "
+                                f"most {max_name_bytes} bytes, so no action can be called that")
         if ln.action not in known:
             listing = ", ".join(sorted(known)[:12]) or "none"
             more = " ..." if len(known) > 12 else ""

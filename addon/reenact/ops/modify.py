@@ -233,7 +233,7 @@ class REENACT_OT_add_warp_key(bpy.types.Operator):
     def execute(self, context):
         arm, action = _active_armature(context)
         name = _warp_source(action).name + EDITS_SUFFIX
-        edits = bpy.data.actions.get(name) or bpy.data.actions.new(name)
+        edits = bpy.data.actions.get(name) or actions.new_action(name)
         edits.use_fake_user = True
         f = context.scene.frame_current
         root = _bone_order(arm)[0].name
@@ -251,7 +251,7 @@ class REENACT_OT_add_warp_key(bpy.types.Operator):
 
 
 def _edits_from_action(arm, action, motion, edits_action, tol=1e-6):
-    frames = sorted({int(round(k.co[0])) for fc in actions.fcurves(edits_action) for k in fc.keyframe_points})
+    frames = sorted({int(round(k.co[0])) for fc in actions.curves(edits_action) for k in fc.keyframe_points})
     skel = motion.skeleton
     out = []
     for f in frames:

@@ -19,6 +19,7 @@ from bpy.props import BoolProperty
 from ..core import constraint_kinds
 from ..blender import armature
 from ..blender import props
+from ..blender import compat
 
 INACTIVE = (0.55, 0.55, 0.55, 0.6)
 _handle = None
@@ -96,7 +97,7 @@ def _draw():
     import gpu
     from gpu_extras.batch import batch_for_shader
 
-    shader = gpu.shader.from_builtin('3D_UNIFORM_COLOR')
+    shader = compat.builtin_shader('UNIFORM_COLOR')
     gpu.state.line_width_set(2.0)
     gpu.state.depth_test_set('NONE')  # over the body and the clip: a constraint must not hide
     for it in items:

@@ -23,6 +23,8 @@ class _ReenactPanelBase:
         layout = self.layout
         if native.available():
             layout.label(text="Native core ready", icon='CHECKMARK')
+            for line in _wrap(native.describe(), 40):
+                layout.label(text=line)
         else:
             box = layout.box()
             box.alert = True
