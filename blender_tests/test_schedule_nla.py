@@ -14,6 +14,7 @@ import bpy  # noqa: E402
 
 from reenact.blender import nla as schedule_nla  # noqa: E402
 from reenact.core import schedule as sch  # noqa: E402
+from reenact.blender import compat  # noqa: E402
 
 HERO = """# No.  Data   Option
 0      walk
@@ -209,6 +210,31 @@ class BadSchedules(unittest.TestCase):
     def test_overlap_and_zero_speed(self):
         self._fails_cleanly("0 walk\n30 turn\n20 walk\n", "3:1")
         self._fails_cleanly("0 walk 0\n", "1:8")
+
+    def test_start_beyond_blenders_frame_range(self):
+        # was Blender's raw "NlaStrips.new(): ... not in 'int' range" (issue 16)
+        msg = self._fails_cleanly("0 walk\n99999999999 walk\n", "2:1")
+        self.assertIn("within Blender's frame range -1048574..1048574, found 99999999999", msg)
+        self._fails_cleanly("-2000000 walk\n", "1:1")
+
+    def test_line_ending_past_the_last_frame(self):
+        # START is in range, but START + the action's 24 frames / 0.5 is not
+        msg = self._fails_cleanly("0 walk\n   1048560 walk 0.5\n", "2:4")
+        self.assertIn("ends at frame 1048608", msg)
+        self.assertIn("past Blender's last frame 1048574", msg)
+
+    def test_line_at_the_end_of_the_range_builds(self):
+        tracks = schedule_nla.import_schedule(self.hero, _write("late.schedule", "0 walk\n1048500 walk\n"))
+        strip = tracks[-1].strips[0]
+        self.assertEqual(strip.frame_start, 1048500.0)
+        self.assertLessEqual(strip.frame_end, sch.FRAME_MAX)
+
+    def test_action_name_longer_than_blender_allows(self):
+        limit = compat.id_name_max_bytes()
+        self.assertEqual(limit, 255 if bpy.app.version >= (5, 0, 0) else 63)  # jobs/probe_limits.py
+        self.assertEqual(compat.nla_name_max_bytes(), 63)
+        msg = self._fails_cleanly(f"0 walk\n30 {'a' * (limit + 1)}\n", "2:4")
+        self.assertIn(f"{limit + 1} bytes long; Blender's Action names hold at most {limit} bytes", msg)
 
     def test_not_a_character(self):
         bpy.ops.mesh.primitive_cube_add()

@@ -8,7 +8,7 @@ import traceback
 
 from cli.common import ReenactError
 
-SUBCOMMANDS = ("demo", "test", "install_addon", "build", "track", "compose", "render", "bench")
+SUBCOMMANDS = ("demo", "test", "install_addon", "package", "build", "track", "compose", "render", "bench")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -49,6 +49,9 @@ def test_fig10_layout():
     ("10 walk\n\n# c\n  5 stand\n", "4:3", "after 10 (line 1)"),
     ('0 "walk\n', "1:3", "closing"),
     ("# only a header\n", "1:1", "at least one line"),
+    ("0 walk\n99999999999 walk\n", "2:1", "within Blender's frame range -1048574..1048574"),
+    ("  1048575 walk\n", "1:3", "frame range"),
+    ("-1048575 walk\n", "1:1", "frame range"),
 ])
 def test_errors_name_line_and_column(text, where, words):
     with pytest.raises(sch.ScheduleError) as err:
@@ -57,6 +60,21 @@ def test_errors_name_line_and_column(text, where, words):
     assert msg.startswith(f"s.txt:{where}: "), msg
     assert words in msg, msg
     assert "\n" not in msg
+
+
+def test_frame_range_ends_are_accepted():
+    s = sch.parse_text("-1048574 walk\n1048574 stand\n", "s.txt")
+    assert [ln.start for ln in s.lines] == [-1048574, 1048574]
+    assert [ln.start_column for ln in s.lines] == [1, 1]
+
+
+def test_action_name_longer_than_blenders_limit():
+    s = sch.parse_text("0 walk\n10 " + "é" * 32 + "\n", "s.txt")  # 64 bytes
+    with pytest.raises(sch.ScheduleError) as err:
+        sch.check_actions(s, ["walk"], max_name_bytes=63)
+    assert str(err.value).startswith("s.txt:2:4: action name is 64 bytes long; Blender's Action names hold at most 63")
+    with pytest.raises(sch.ScheduleError, match="unknown action"):  # 5.0 holds 255: just unknown
+        sch.check_actions(s, ["walk"], max_name_bytes=255)
 
 
 def test_unknown_action_names_its_line(tmp_path):
