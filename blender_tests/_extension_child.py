@@ -27,7 +27,16 @@ def main(zip_path, DIR):
            "native_file": native.__file__, "build_info": native.build_info(),
            "selftest_residual": native.selftest_residual(),
            "track_settings": len(native.default_track_settings()),
-           "status": importlib.import_module(module + ".native").status()}
+           "status": importlib.import_module(module + ".native").status(),
+           "describe": importlib.import_module(module + ".native").describe()}
+    # The source tree's module in the same process (an artist who had the legacy add-on enabled):
+    # pybind11 types are module-local, so the second module loads beside the first.
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "addon"))
+    try:
+        source = importlib.import_module("reenact._native")
+        out["source_native_too"] = [source.__file__, source.selftest_residual()]
+    except ImportError as exc:
+        out["source_native_too"] = str(exc)
     print("EXTENSION " + json.dumps(out), flush=True)
 
 

@@ -69,6 +69,14 @@ class ExtensionTest(unittest.TestCase):
         self.assertLess(got["selftest_residual"], 1e-9)
         self.assertIn("OpenCV", got["status"])
         self.assertGreater(got["track_settings"], 0)
+        # the add-on says which native module it loaded: the installed file, its ABI, its build
+        self.assertIn(got["native_file"], got["describe"])
+        self.assertIn("Python ABI cpython-311", got["describe"])
+        self.assertIn("commit", got["describe"])
+        # and the source tree's module loads beside it (py::module_local in native/python)
+        self.assertIsInstance(got["source_native_too"], list, got["source_native_too"])
+        self.assertNotEqual(got["source_native_too"][0], got["native_file"])
+        self.assertLess(got["source_native_too"][1], 1e-9)
 
 
 if __name__ == "__main__":

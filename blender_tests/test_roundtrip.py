@@ -52,9 +52,11 @@ def _qdiff(a, b):
     return min(max(abs(x - y) for x, y in zip(a, b)), max(abs(x + y) for x, y in zip(a, b)))
 
 
-def _pose_diff(a, b, root=True):
-    d = max(_qdiff(a["rotations"][s], b["rotations"][s]) for s in a["rotations"])
-    if root:
+def _pose_diff(a, b, root=None):
+    """Largest difference of two model poses; with `root` (the root segment's name) the root's
+    placement is left out (a later schedule line carries it on: position and heading)."""
+    d = max(_qdiff(a["rotations"][s], b["rotations"][s]) for s in a["rotations"] if s != root)
+    if root is None:
         d = max(d, max(abs(x - y) for x, y in zip(a["root_translation"], b["root_translation"])))
     return d
 
@@ -110,6 +112,7 @@ class RoundTrip(unittest.TestCase):
             keyed = {round(k.co[0]) for fc in action_api.curves(s.action) for k in fc.keyframe_points}
             self.assertEqual(len(keyed), len(FRAMES), s.name)
         self.assertIsNone(self.obj.animation_data.action)
+        root = next(sg["name"] for sg in armature.model_description(self.obj)["segments"] if sg["parent"] < 0)
         played = {}
         for f in FRAMES:  # line 1: the root starts at rest, so the whole pose plays unchanged
             bpy.context.scene.frame_set(f)
@@ -119,10 +122,14 @@ class RoundTrip(unittest.TestCase):
             bpy.context.scene.frame_set(SECOND + f - 1)
             p = armature.read_pose(self.obj)
             played[SECOND + f - 1] = p
-            self.assertLess(_pose_diff(p, self.poses[f], root=False), TOL, f"line 2, frame {SECOND + f - 1}")
-        step = [b - a for a, b in zip(played[SECOND]["root_translation"], played[SECOND + 1]["root_translation"])]
-        want = [b - a for a, b in zip(self.poses[1]["root_translation"], self.poses[2]["root_translation"])]
-        self.assertLess(max(abs(x - y) for x, y in zip(step, want)), TOL)  # walks on the same heading
+            self.assertLess(_pose_diff(p, self.poses[f], root=root), TOL, f"line 2, frame {SECOND + f - 1}")
+        # the root goes on from where line 1 ended (turned by line 1's heading): same step lengths
+        # and heights as the tracked ones
+        for f in (1, 8, 20):
+            a, b = played[SECOND + f - 1]["root_translation"], played[SECOND + f]["root_translation"]
+            x, y = self.poses[f]["root_translation"], self.poses[f + 1]["root_translation"]
+            self.assertAlmostEqual(math.dist(a[:2], b[:2]), math.dist(x[:2], y[:2]), delta=TOL)
+            self.assertAlmostEqual(b[2] - a[2], y[2] - x[2], delta=TOL)
         self.got["nla"] = played
 
     def test_4_same_on_other_blenders(self):
