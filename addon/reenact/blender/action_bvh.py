@@ -78,7 +78,8 @@ def export_bvh(obj, action, path, fps=None):
     rest = [_rest_rot(b) for b in bones]
     quats, roots = [], []
     try:
-        ad.action, ad.use_nla = action, False
+        actions.assign_action(obj, action)
+        ad.use_nla = False
         for f in range(f0, f1 + 1):
             scene.frame_set(f)
             D = [np.array(obj.pose.bones[b.name].matrix.to_3x3(), float) @ rest[i].T
@@ -88,7 +89,8 @@ def export_bvh(obj, action, path, fps=None):
             quats.append(Q.quat_from_matrix(np.array([_C.T @ L @ _C for L in local])))
             roots.append(_C.T @ np.array(obj.pose.bones[bones[0].name].head, float) * CM)
     finally:
-        ad.action, ad.use_nla = saved[0], saved[1]
+        actions.assign_action(obj, saved[0])
+        ad.use_nla = saved[1]
         scene.frame_set(saved[2])
     data = B.Bvh.from_rotations(joints, np.array(quats), np.array(roots), 1.0 / fps)
     B.dump(data, path)
