@@ -104,4 +104,6 @@ def report_status_to_console():
     if _module is None:
         print(f"reenact: {_error}", file=sys.stderr)
     else:
-        print(f"reenact: native module loaded: {describe()}", file=sys.stderr)
+        # stdout, and not "reenact:"-prefixed: the CLI passes those lines on, and its failures
+        # must stay one line; Blender's console (and --debug) shows it
+        print(f"Reenact native module loaded: {describe()}", flush=True)
