@@ -599,6 +599,51 @@ void add_joint_track_terms(const Interval& iv, const LevelTerms& lv, const Itera
   }
 }
 
+// Depth prior: each body point (the landmarks, and the root) held near its place in the
+// keyframes' interpolation ALONG ITS CAMERA RAY only, e = d . (p(Q_t) - p(K_t)), d the unit ray
+// through p(K_t). The image cannot tell depth and the keyframes anchor it, so image-plane motion
+// stays free while depth changes the image does not explain cost: a point displaced
+// depth_prior_sigma along its ray costs like depth_prior_weight under the photometric scale; the
+// root's path counts as much as all the joints together (it is most of the 3D error).
+void add_depth_prior_terms(const Interval& iv, const Iterate& q, NormalEquations& eq) {
+  const Model& model = iv.model();
+  const TrackSettings& s = iv.s;
+  if (!(s.depth_prior_weight > 0) || iv.M <= 2) return;
+  int root = 0;
+  for (std::size_t k = 0; k < model.size(); ++k)
+    if (model.segments[k].joint == JointType::Root) root = int(k);
+  struct BodyPoint {
+    int segment;
+    Vec3 p_segment;
+    double weight;
+  };
+  std::vector<BodyPoint> pts;
+  for (const Landmark& l : model.landmarks) pts.push_back({l.segment, l.p_segment, 1.0});
+  pts.push_back({root, Vec3::Zero(), double(std::max<std::size_t>(1, model.landmarks.size()))});
+  const double w0 = s.depth_prior_weight * q.scale / (s.depth_prior_sigma * s.depth_prior_sigma);
+  Data dk(model);
+  MatX J3(3, model.nv);
+  for (int i = 1; i + 1 < iv.M; ++i) {
+    const int t = iv.a + i;
+    forward_kinematics(model, dk, blend(model, iv.Ka, iv.Kb, double(i) / (iv.M - 1)));
+    const Vec3 centre = iv.in.camera(t).cam_from_world.inverse() * Vec3::Zero();
+    for (const BodyPoint& bp : pts) {
+      const Vec3 pk = dk.world_from_segment[bp.segment] * bp.p_segment;
+      const Vec3 pw = q.data[i].world_from_segment[bp.segment] * bp.p_segment;
+      const Vec3 ray = pk - centre;
+      if (ray.norm() < 1e-6) continue;
+      const Vec3 d = ray.normalized();
+      const double e = d.dot(pw - pk), w = w0 * bp.weight;
+      eq.cost += 0.5 * w * e * e;
+      if (!q.with_rows) continue;
+      point_jacobian(model, q.data[i], bp.segment, pw, J3);
+      const Eigen::RowVectorXd row = d.transpose() * J3;
+      eq.B[0][i].noalias() += w * row.transpose() * row;
+      eq.g[i].noalias() -= w * e * row.transpose();
+    }
+  }
+}
+
 // Keyframes: the interval's ends pulled onto Ka and Kb (hard: very stiff, then set exactly).
 void add_keyframe_terms(const Interval& iv, const Iterate& q, NormalEquations& eq) {
   const bool hard = iv.s.keyframe_weight <= 0;
@@ -623,6 +668,7 @@ bool accumulate_terms(const Interval& iv, LevelTerms& lv, Iterate& q, NormalEqua
   add_smoothness_term(iv, q, eq);
   add_scene_constraint_terms(iv, q, eq);
   add_joint_track_terms(iv, lv, q, eq);
+  add_depth_prior_terms(iv, q, eq);
   add_keyframe_terms(iv, q, eq);
   return true;
 }
@@ -843,9 +889,27 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
 }
 
 
+// A tracked start that diverged falls back to the interpolation refined (its own frames still
+// judge whether the footage really breaks there), rather than holding the last tracked pose.
+Stretch fall_back_to_interpolation(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+                                   const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll,
+                                   Stretch diverged) {
+  if (diverged.failed_frame < 0 || diverged.cancelled || diverged.read_error) return diverged;
+  TrackSettings st = s;
+  st.interval_start = IntervalStart::Interpolate;
+  Stretch alt = solve_interval_from(in, st, tracker, a, b, Ka, Kb, before_a, poll);
+  if (alt.cancelled || alt.failed_frame >= 0 || int(alt.poses.size()) != b - a + 1) return diverged;
+  alt.warning = diverged.error + "; the interval from frame " + std::to_string(a) +
+                " was solved from the keyframes' interpolation instead";
+  return alt;
+}
+
 // Auto start: both starts solved, the one whose frames agree better with the images kept.
 Stretch solve_interval_chosen(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
                               const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
+  if (s.interval_start == IntervalStart::Track)
+    return fall_back_to_interpolation(in, s, tracker, a, b, Ka, Kb, before_a, poll,
+                                      solve_interval_from(in, s, tracker, a, b, Ka, Kb, before_a, poll));
   if (s.interval_start != IntervalStart::Auto)
     return solve_interval_from(in, s, tracker, a, b, Ka, Kb, before_a, poll);
   TrackSettings st = s;
@@ -865,10 +929,21 @@ Stretch solve_interval_chosen(const TrackInput& in, const TrackSettings& s, Fram
   return ci < ct ? interpolated : tracked;
 }
 
+// Divergence judged against what the keyframes imply: the root-step limit is raised to
+// keyframe_step_factor x the root's mean step per frame between them (a runner at 12 fps moves
+// ~0.5 m a frame), never below max_root_step.
+TrackSettings with_keyframe_step_limit(const TrackSettings& s0, const Pose& Ka, const Pose& Kb, int a, int b) {
+  TrackSettings s = s0;
+  const double step = (Kb.root_translation - Ka.root_translation).norm() / std::max(1, std::abs(b - a));
+  s.max_root_step = std::max(s.max_root_step, s.keyframe_step_factor * step);
+  return s;
+}
+
 }  // namespace
 
-Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+Stretch solve_interval_full(const TrackInput& in, const TrackSettings& given, FrameTracker& tracker, int a, int b,
                             const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
+  const TrackSettings s = with_keyframe_step_limit(given, Ka, Kb, a, b);
   try {
     return solve_interval_chosen(in, s, tracker, a, b, Ka, Kb, before_a, poll);
   } catch (const std::exception& e) {  // a frame the joint solve could not read: the interval stops
@@ -880,8 +955,9 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& s, FrameT
   }
 }
 
-Stretch solve_interval_paper(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+Stretch solve_interval_paper(const TrackInput& in, const TrackSettings& given, FrameTracker& tracker, int a, int b,
                              const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
+  const TrackSettings s = with_keyframe_step_limit(given, Ka, Kb, a, b);
   const Model& model = *in.model;
   const int nv = model.nv;
   Stretch fwd = track_sequence(in, s, tracker, a, b, Ka, before_a, poll);

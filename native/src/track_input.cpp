@@ -51,6 +51,9 @@ std::vector<SettingField> make_fields() {
   f.push_back(integer("max_points", &S::max_points, 8, "visible sample points used per frame (finest level)"));
   f.push_back(positive("points_per_pixel", &S::points_per_pixel,
                        "surface samples per pixel of projected area (before culling)"));
+  f.push_back(integer("min_segment_points", &S::min_segment_points, 0,
+                      "...raised where a segment would get fewer surface samples facing the camera than this "
+                      "(a small, far figure)"));
   f.push_back(integer("raster_width", &S::raster_width, 16, "the visibility z-buffer is rendered at most this wide"));
   f.push_back(at_least("min_gradient", &S::min_gradient, 0, "|grad E| per level-0 pixel below which a point is dropped"));
   f.push_back(real("min_facing", &S::min_facing, -1, 1, false,
@@ -82,6 +85,11 @@ std::vector<SettingField> make_fields() {
                        "each frame also compared with the keyframes' own images (no accumulated drift), "
                        "per point, fading with distance"));
   f.push_back(at_least("keyframe_weight", &S::keyframe_weight, 0, "0: keyframes hard (exact); > 0: weighted (x mean diag)"));
+  f.push_back(at_least("depth_prior_weight", &S::depth_prior_weight, 0,
+                       "full mode: pull of each body point's depth (along its camera ray) and the root's "
+                       "toward the keyframes' interpolation, which the image cannot tell (x mean diag)"));
+  f.push_back(positive("depth_prior_sigma", &S::depth_prior_sigma,
+                       "...a depth change of this many metres costs depth_prior_weight"));
   f.push_back(at_least("paper_lambda", &S::paper_lambda, 0,
                        "paper mode: lambda of eq. 13 (x mean diag of the per-frame normal matrices)"));
   f.push_back(at_least("joint_track_weight", &S::joint_track_weight, 0, "one 2D joint observation ~ this many sample points"));
@@ -94,6 +102,9 @@ std::vector<SettingField> make_fields() {
   f.push_back(positive("max_root_step", &S::max_root_step,
                        "divergence: a root step above this (metres per frame), or a joint turn that moves some "
                        "point of the body farther"));
+  f.push_back(at_least("keyframe_step_factor", &S::keyframe_step_factor, 0,
+                       "...raised to this multiple of the root's step per frame that the interval's keyframes "
+                       "imply (a runner at a low frame rate)"));
   f.push_back(positive("max_joint_step", &S::max_joint_step,
                        "divergence: a joint turn above this (radians per frame); a small segment (a hand) is held "
                        "at the previous frame's rotation instead"));
@@ -180,6 +191,7 @@ SamplerSettings sampler_settings(const TrackSettings& s) {
   o.raster_width = s.raster_width;
   o.max_points = s.max_points;
   o.min_facing = s.min_facing;
+  o.min_segment_points = s.min_segment_points;
   return o;
 }
 

@@ -126,10 +126,11 @@ void sample_solid(const Solid& solid, int segment, double spacing, std::vector<S
 }
 
 void sample_surface(const Model& model, const Data& data, const Camera& camera, double points_per_pixel,
-                    std::vector<SurfaceSample>& out) {
+                    std::vector<SurfaceSample>& out, int min_segment_points) {
   if (!(points_per_pixel > 0.0)) throw std::invalid_argument("sample_surface: points_per_pixel must be > 0");
   out.clear();
   const double root_density = std::sqrt(points_per_pixel);
+  const double floor_points = std::min(double(std::max(min_segment_points, 0)), kMaxSamplesPerSolid / 4);
   for (std::size_t k = 0; k < model.size(); ++k) {
     const Solid& s = model.segments[k].solid;
     const Vec3 centre = camera.cam_from_world * (data.world_from_segment[k] * Vec3(0, 0.5 * s.length, 0));
@@ -137,7 +138,14 @@ void sample_surface(const Model& model, const Data& data, const Camera& camera, 
     // One pixel spans z / f metres at depth z; never finer than 0.1 mm.
     // Quantised to steps of 2^(1/4) (density within +-9% of the request) so that the same
     // points come back from frame to frame while the segment's depth changes a little.
-    const double exact = std::max(centre.z() / (camera.f * root_density), 1e-4);
+    double exact = std::max(centre.z() / (camera.f * root_density), 1e-4);
+    if (floor_points > 0) {
+      // about half the surface faces the camera: spacing^2 = (area / 2) / floor at most
+      const double rb = 0.5 * (s.radii_base.x() + s.radii_base.y()), rt = 0.5 * (s.radii_tip.x() + s.radii_tip.y());
+      const double r = rt > 0 ? 0.5 * (rb + rt) : rb;
+      const double area = 2.0 * M_PI * r * (s.length + r);
+      if (area > 0 && std::isfinite(area)) exact = std::max(std::min(exact, std::sqrt(0.5 * area / floor_points)), 1e-4);
+    }
     const double spacing = std::exp2(std::round(4.0 * std::log2(exact)) / 4.0);
     sample_solid(s, static_cast<int>(k), spacing, out);
   }
@@ -400,7 +408,7 @@ PointSampler::PointSampler(const Model& model, const SamplerSettings& settings) 
 }
 
 const std::vector<VisiblePoint>& PointSampler::sample(const Model& model, const Data& data, const Camera& camera) {
-  sample_surface(model, data, camera, s_.points_per_pixel, samples_);
+  sample_surface(model, data, camera, s_.points_per_pixel, samples_, s_.min_segment_points);
   // The z-buffer at a reduced resolution is enough to decide occlusion and costs its pixel area.
   const double scale = std::min(1.0, double(s_.raster_width) / std::max(camera.width, 1));
   const Camera small = level_camera(camera, scale);

@@ -182,9 +182,11 @@ TEST(keyframe, diverged_start_falls_back_to_interpolation_and_is_refined) {
   const std::vector<Pose> interp = interpolated(m, truth, F);
   TrackSettings s;
   s.points_per_pixel = 0.25;
-  s.max_root_step = 1e-4;  // every frame-to-frame step now counts as divergence
+  s.max_root_step = 1e-4;  // every frame-to-frame step now counts as divergence...
+  s.keyframe_step_factor = 0;  // ...whatever the keyframes imply
   const TrackResult diverged = track(in, s);
   s.max_root_step = 0.5;
+  s.keyframe_step_factor = TrackSettings().keyframe_step_factor;
   s.interval_start = IntervalStart::Interpolate;
   const TrackResult from_keys = track(in, s);
   s.interval_start = IntervalStart::Track;

@@ -30,6 +30,7 @@ struct TrackSettings {
   int iterations = 4;
   int max_points = 1200;
   double points_per_pixel = 0.05;
+  int min_segment_points = 20;
   int raster_width = 320;
   double min_gradient = 0.004;
   double min_facing = 0.25;
@@ -48,6 +49,8 @@ struct TrackSettings {
   double smoothness = 2e-3;
   double anchor_weight = 0.5;
   double keyframe_weight = 0.0;
+  double depth_prior_weight = 0.0;  // off: at 1.0 it lost to the solve without it (depth_test.cpp)
+  double depth_prior_sigma = 0.05;
   // paper keyframe mode
   double paper_lambda = 1e3;
   // outline term and 2D joint tracks
@@ -58,6 +61,7 @@ struct TrackSettings {
   // divergence
   double divergence_factor = 6.0;
   double max_root_step = 0.5;
+  double keyframe_step_factor = 3.0;
   double max_joint_step = 1.5;
 };
 

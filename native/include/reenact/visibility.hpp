@@ -30,9 +30,12 @@ void sample_solid(const Solid& solid, int segment, double spacing, std::vector<S
 // Points over all segments; each segment's spacing is chosen from its depth in `camera` so that a
 // surface facing the camera gets about `points_per_pixel` points per pixel of projected area
 // (spacing = z / (f sqrt(points_per_pixel)), rounded to a power of 2^(1/4) so small depth changes
-// keep the same points). Needs forward_kinematics on `data`. Replaces `out`.
+// keep the same points). A segment whose density would give fewer than `min_segment_points`
+// samples on its half facing the camera is sampled finer, to that many (a small, far figure:
+// each segment still gets points the image can move). Needs forward_kinematics on `data`.
+// Replaces `out`.
 void sample_surface(const Model& model, const Data& data, const Camera& camera, double points_per_pixel,
-                    std::vector<SurfaceSample>& out);
+                    std::vector<SurfaceSample>& out, int min_segment_points = 0);
 
 // Triangle meshes of the solids and a z-buffer with segment labels, at the camera's resolution
 // (pass a scaled camera for a pyramid level). Buffers are reused between frames; only the pixels
@@ -103,6 +106,7 @@ struct SamplerSettings {
   int raster_width = 0;           // the z-buffer is rendered at most this wide
   int max_points = 0;             // visible points kept (evenly thinned); <= 0: all
   double min_facing = 0.0;        // cos(normal, view) below which a point is near the silhouette
+  int min_segment_points = 0;     // surface samples facing the camera per segment, at least
 };
 
 // Visible sample points of the model for one pose and camera (surface samples, z-buffer,
