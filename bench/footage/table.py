@@ -1,0 +1,51 @@
+"""The README's real-footage table from bench/results/footage.json (no hand-typed figure):
+`python3 -m bench.footage.table [--write README.md]` (between the footage-table markers)."""
+import json
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RESULTS = os.path.join(HERE, "..", "results", "footage.json")
+METHODS = ("interp", "detector", "trivial_fusion", "tracker", "fused")
+BEGIN, END = "<!-- footage-table:begin -->", "<!-- footage-table:end -->"
+
+
+def table(path=RESULTS):
+    with open(path) as f:
+        data = json.load(f)
+    rows = ["| clip | fps | keyframes | " + " | ".join(f"{m} median / mean / p90 px (n, missing)" for m in METHODS)
+            + " | fused % height | unsolved (tracker / fused) | fps detector / tracker / fused |",
+            "|---|---|---|" + "---|" * len(METHODS) + "---|---|---|"]
+    for c in data["clips"]:
+        cells = []
+        for m in METHODS:
+            if c.get(f"{m}_px_median") is None:
+                cells.append("—")
+                continue
+            cells.append(f"{c[f'{m}_px_median']:.2f} / {c[f'{m}_px_mean']:.2f} / {c[f'{m}_px_p90']:.2f} "
+                         f"({c.get(f'{m}_n', '?')}, {c.get(f'{m}_missing', 0)})")
+        un = c.get("unsolved_frames", {})
+        fps = " / ".join("—" if c.get(k) is None else f"{c[k]:.1f}" for k in ("detector_fps", "tracker_fps", "fused_fps"))
+        rows.append(f"| {c['name']} | {c['fps']:.0f} | {', '.join(map(str, c['keyframes']))} | " + " | ".join(cells)
+                    + f" | {c.get('fused_pct_height_median', float('nan')):.1f} | "
+                    f"{len(un.get('tracker', []))} / {len(un.get('fused', []))} | {fps} |")
+    return "\n".join(rows)
+
+
+def main(argv):
+    text = table()
+    if len(argv) == 2 and argv[0] == "--write":
+        with open(argv[1]) as f:
+            doc = f.read()
+        a, b = doc.index(BEGIN) + len(BEGIN), doc.index(END)
+        doc = doc[:a] + "\n" + text + "\n" + doc[b:]
+        from reenact.core.fileio import atomic_write
+
+        with atomic_write(argv[1]) as f:
+            f.write(doc)
+    else:
+        print(text)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
