@@ -678,6 +678,9 @@ class _TrackRun:
         return not self.cancel.is_set()
 
     def _work(self):
+        if self.cancel.is_set():  # Esc before the first poll: nothing was started
+            self.result = {"frames": [], "cancelled": True, "status": "cancelled", "error": None, "warnings": []}
+            return
         try:
             self.result = trackjob.track(self.shot, self.range, progress=self._progress,
                                          stop_after=self.stop_after)
@@ -766,7 +769,9 @@ class REENACT_OT_track_actor(bpy.types.Operator):
         self._run = _TrackRun(shot, (video_frame(clip, rng[0]), video_frame(clip, rng[1])), self.stop_after_frames)
         state = context.window_manager.reenact_track
         state.running, state.progress, state.status = True, 0.0, "starting"
-        self._run.thread.start()
+        # the thread starts at the first timer tick, after the events already queued (an Esc
+        # pressed at once cancels before any work, however short the shot)
+        self._started = False
         self._timer = context.window_manager.event_timer_add(0.2, window=context.window)
         context.window_manager.modal_handler_add(self)
         context.window_manager.progress_begin(0, 100)
@@ -781,6 +786,9 @@ class REENACT_OT_track_actor(bpy.types.Operator):
             return {'RUNNING_MODAL'}
         if event.type != 'TIMER':
             return {'PASS_THROUGH'}  # the UI stays live while the tracker works
+        if not self._started:
+            self._started = True
+            run.thread.start()
         state.progress = 100.0 * run.progress
         state.status = run.status
         context.window_manager.progress_update(int(state.progress))
