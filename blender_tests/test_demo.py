@@ -68,7 +68,7 @@ class DemoPipeline(unittest.TestCase):
     def test_libraries_compose_chase_feet(self):
         if not os.path.exists(VTEST):
             self.skipTest("vtest.avi absent (Debian opencv-doc)")
-        from reenact.blender import library
+        from reenact.blender import actions, library
         from jobs import demo_blender
         out = os.path.join(_harness.OUT, "demo")
         os.makedirs(out, exist_ok=True)
@@ -79,7 +79,7 @@ class DemoPipeline(unittest.TestCase):
         self.assertEqual(names, {"walk", "hit", "stand", "turn"})
         # an untracked frame's residual is missing in the action, never keyed as 0
         walk = library.load_actions(job["characters"]["heroine"]["library"], ["walk"])["walk"]
-        curve = next(c for c in walk.fcurves if c.data_path == '["reenact_residual"]')
+        curve = next(c for c in actions.curves(walk) if c.data_path == '["reenact_residual"]')
         n = len(job["characters"]["heroine"]["actions"]["walk"]["poses"])
         self.assertEqual([int(k.co[0]) for k in curve.keyframe_points], list(range(1, n + 1, 4)))
         self.assertTrue(all(k.co[1] == 1.5 for k in curve.keyframe_points))

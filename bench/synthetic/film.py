@@ -537,8 +537,10 @@ def main():
             arm.pose.bones[pelvis].keyframe_insert("location", frame=i + 1)
             cam.keyframe_insert("location", frame=i + 1)
             cam.keyframe_insert("rotation_euler", frame=i + 1)
+        from reenact.blender import actions  # the one Action adapter (slotted actions on 4.4+)
+
         for ob in (arm, cam):
-            for fc in ob.animation_data.action.fcurves:
+            for fc in actions.curves(ob.animation_data.action, ob):
                 for kp in fc.keyframe_points:
                     kp.interpolation = "LINEAR"
         say(f"keyframed {len(frame_numbers)} frames for motion blur (shutter {shutter:g} frame)")
