@@ -86,10 +86,12 @@ class Render(unittest.TestCase):
         self.assertIn("hero (4 strips), monster (4 strips)", err)
         bpy.ops.wm.open_mainfile(filepath=blend)
         scene = bpy.context.scene
-        # What `blender -b two_walkers.blend -a` uses: Cycles, CPU, PNG, denoising off here.
+        # What `blender -b two_walkers.blend -a` uses: Cycles, CPU, PNG, denoising only where the
+        # build has OpenImageDenoise (Debian's 3.4 has not: rendering would fail; bpy 4.5/5 have).
+        from reenact.blender import compose
         self.assertEqual(scene.render.engine, 'CYCLES')
         self.assertEqual(scene.cycles.device, 'CPU')
-        self.assertFalse(scene.cycles.use_denoising)
+        self.assertEqual(scene.cycles.use_denoising, compose.denoiser_available())
         self.assertEqual(scene.render.image_settings.file_format, 'PNG')
         self.assertEqual((scene.render.resolution_x, scene.render.resolution_y, scene.cycles.samples),
                          (640, 360, 16))
