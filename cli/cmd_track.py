@@ -224,7 +224,8 @@ def _run_blend(args):
                    "--library", os.path.abspath(args.library) if args.library else "",
                    "--save", "0" if args.no_save else "1"]
     cmd = blender_command(script, script_args)
-    cmd.insert(cmd.index("-b") + 1, path)  # open the shot itself
+    if "-b" in cmd:  # a Blender binary opens the shot itself; bpy's job script opens it
+        cmd.insert(cmd.index("-b") + 1, path)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=blender_env(), bufsize=1)
     error, tail = None, []

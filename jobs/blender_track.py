@@ -20,6 +20,9 @@ def fail(msg):
 def main(argv):
     opts = dict(zip(argv[1::2], argv[2::2]))
     path = argv[0]
+    if os.path.abspath(bpy.data.filepath or "") != os.path.abspath(path):
+        # Blender as a Python module has no command line to open it with (`blender -b FILE`)
+        bpy.ops.wm.open_mainfile(filepath=path)
 
     if not native.available():
         fail(native.status())
