@@ -1,6 +1,6 @@
 """The one Action adapter: every read and write of Actions and their F-curves in the add-on goes
 through these few functions, and they go through compat.py, so the Action API's versions
-(3.4's flat `action.fcurves`, 4.4+'s slots / layers / channelbags) stay out of the rest.
+(3.4's flat F-curve list on the Action, 4.4+'s slots / layers / channelbags) stay out of the rest.
 `owner` is the ID (object) the Action animates, when known: on 4.4+ it picks the slot."""
 from . import compat
 
