@@ -6,6 +6,7 @@ second run with the same settings reads the cache. KP.json's format: core/keypoi
 import os
 
 from cli.common import ReenactError, log, parse_roi, run_detection
+from reenact.core import keypoints as K
 from reenact.core import shot as shotfmt
 
 
@@ -44,6 +45,7 @@ def run(args):
     found = sum(1 for js in data["frames"].values() if js)
     how = "cached" if data.get("cached") else "detected"
     print(f"reenact: {how}: {found} of {looked} frames with the person; wrote {args.out}")
-    if found == 0:
-        log(f"reenact: warning: {args.video}: nobody found in the frames looked at")
+    gaps = K.gap_message(data, os.path.basename(args.video))
+    if gaps:  # the frames with the person are written all the same
+        log(f"reenact: warning: {gaps}")
     return 0

@@ -95,7 +95,8 @@ def _run_files(args):
     if args.json_out and not os.path.isdir(os.path.dirname(os.path.abspath(args.json_out))):
         raise ReenactError(f"{args.json_out}: the output folder does not exist")
     try:
-        shot = shotfmt.load(args.alignment, clip=clip_path, constraints_path=args.constraints)
+        shot = shotfmt.load(args.alignment, clip=clip_path, constraints_path=args.constraints,
+                            keypoints_given=bool(args.detect or args.keypoints))
         rng = shotfmt.parse_range(args.frame_range) if args.frame_range else None
     except shotfmt.ShotError as exc:
         raise ReenactError(str(exc)) from None
@@ -125,7 +126,7 @@ def _run_files(args):
         result = trackjob.track(shot, rng, progress=progress)
     except (ValueError, RuntimeError, IndexError) as exc:
         msg = str(exc).splitlines()[0]
-        named = clip_path in msg or args.alignment in msg
+        named = clip_path in msg or args.alignment in msg or msg.startswith(os.path.basename(clip_path) + ":")
         raise ReenactError(msg if named else f"{args.alignment}: {msg}") from None
     seconds = time.monotonic() - t0
     frames = result["frames"]

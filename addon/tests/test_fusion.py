@@ -36,12 +36,13 @@ def test_shot_with_only_keypoints_is_valid_and_nobody_at_the_first_frame_names_i
         pytest.skip(f"{VTEST} not found (Debian package opencv-doc)")
     shot = SH.validate({"reenact_shot": 1, "clip": VTEST, "frame_range": [12, 14], "camera": _camera(),
                         "model": {"height": 1.75}, "keypoints": _kp({"12": {}, "13": {}})})
-    with pytest.raises(ValueError, match=r"^frame 12: the detector found nobody; at least 6 confident joints"):
+    with pytest.raises(ValueError, match=r"^vtest.avi: nobody found in frames 12–14; nothing to align; no frame "
+                                         r"of 12–14 has 6 confident joints to align the first pose from"):
         TJ.track(shot)
     # no camera either: estimated from the detections, which there are none of
     shot = SH.validate({"reenact_shot": 1, "clip": VTEST, "frame_range": [12, 14], "model": {"height": 1.75},
                         "keypoints": _kp({"12": {"neck": [1.0, 2.0, 0.9]}})})
-    with pytest.raises(ValueError, match=r"frames 12-14: the detector found nobody with at least 6"):
+    with pytest.raises(ValueError, match=r"^vtest.avi: frames 12–14: the detector found nobody with at least 6"):
         TJ.track(shot)
 
 

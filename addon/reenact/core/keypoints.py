@@ -20,8 +20,15 @@ KP.json (version 1)
         "1": {"left_knee": [412.0, 300.5, 0.93], ...},   # joint: [x, y, confidence]
         "2": {},                                          # looked at, nobody found
         ...                                               # absent: not looked at (--every, range)
-      }
+      },
+      "unfound": {"2": "nobody", "9": "other_person"}    # optional: why a looked-at frame is empty
     }
+
+"unfound" (written by the project's detector; imports leave it out): "nobody" = no person found
+(out of the frame, hidden, too small), "other_person" = a person was found in the followed box
+but they are someone else (detector/worker.py: continuity and appearance), so the frame was
+left empty rather than follow them. An empty frame without an entry reads as "nobody".
+gap_message() turns the empty frames into the one line users see.
 
 Frames are numbered as in the shot format (core/shot.py) and Blender: frame 1 is the video's
 first frame. x, y are pixels of the full video frame, origin at the top-left corner of the image,
@@ -216,8 +223,8 @@ def map_blazepose(points):
 # The format: build, write, read/validate.
 
 def make_keypoints(video, resolution, frames, detector, settings, fps=None, frame_count=None,
-                   cache_key=None):
-    return {
+                   cache_key=None, unfound=None):
+    data = {
         "reenact_keypoints": FORMAT_VERSION,
         "video": str(video) if video is not None else None,
         "resolution": [int(resolution[0]), int(resolution[1])] if resolution else None,
@@ -230,6 +237,9 @@ def make_keypoints(video, resolution, frames, detector, settings, fps=None, fram
                                      round(float(v[2]), 4)] for j, v in joints.items()}
                    for f, joints in sorted(frames.items(), key=lambda kv: int(kv[0]))},
     }
+    if unfound:
+        data["unfound"] = {str(int(f)): str(r) for f, r in sorted(unfound.items(), key=lambda kv: int(kv[0]))}
+    return data
 
 
 def write_atomic(path, data):
@@ -284,9 +294,85 @@ def validate_keypoints(src, data):
                 _fail(src, f"frame {f}", f"{name}: confidence {v[2]} is outside [0, 1]")
             clean[name] = [float(x) for x in v]
         out[f] = clean
+    unfound = data.get("unfound", {})
+    if not isinstance(unfound, dict):
+        _fail(src, "unfound", "expected {frame: \"nobody\" | \"other_person\"}")
+    why = {}
+    for key, reason in unfound.items():
+        f = int(key) if re.fullmatch(r"[0-9]+", str(key)) else None
+        if f not in out or out[f]:
+            _fail(src, f"unfound: frame {key}", "not a looked-at frame without joints")
+        if reason not in UNFOUND_REASONS:
+            _fail(src, f"unfound: frame {key}", f"unknown reason {reason!r} (known: {', '.join(UNFOUND_REASONS)})")
+        why[f] = reason
     result = dict(data)
     result["frames"] = out
+    if why:
+        result["unfound"] = why
     return result
+
+
+# ------------------------------------------------------------------------------------------
+# Frames without the person, in one line.
+
+UNFOUND_REASONS = {"nobody": "nobody found", "other_person": "someone else in the person's box"}
+
+
+def frame_ranges(frames, most=12):
+    """[1, 2, 3, 7, 9, 10] -> "1–3, 7, 9–10"; past `most` runs the rest is counted ("…, 90–95
+    and 40 more frames"), so the line stays readable on a long clip."""
+    frames, out = sorted(set(int(f) for f in frames)), []
+    i = 0
+    while i < len(frames):
+        j = i
+        while j + 1 < len(frames) and frames[j + 1] == frames[j] + 1:
+            j += 1
+        out.append((frames[i], frames[j]))
+        i = j + 1
+    text = ", ".join(str(a) if a == b else f"{a}–{b}" for a, b in out[:most])
+    rest = sum(b - a + 1 for a, b in out[most:])
+    return text + (f" and {rest} more frames" if rest else "")
+
+
+def _frames(frames):
+    return f"frame {frames[0]}" if len(frames) == 1 else f"frames {frame_ranges(frames)}"
+
+
+def gaps(data, first=None, last=None):
+    """The looked-at frames in [first, last] by what the detector found: {"kept": frames with
+    joints, "nobody": [...], "other_person": [...]}. Without first/last: the frames looked at;
+    with them, a frame never looked at (or left out, as the Clip Editor's tracks do) is "nobody"."""
+    frames = data["frames"]
+    why = data.get("unfound") or {}
+    span = range(first, last + 1) if first is not None else sorted(int(f) for f in frames)
+    out = {"kept": [], "nobody": [], "other_person": []}
+    for f in span:
+        js = frames.get(f, frames.get(str(f)))
+        if js:
+            out["kept"].append(f)
+        else:
+            reason = why.get(f, why.get(str(f), "nobody"))
+            out[reason if reason in out else "nobody"].append(f)
+    return out
+
+
+def gap_message(data, label, first=None, last=None, then="those frames have no joints", kept=True):
+    """One line naming `label` (the clip) and the frames without the person, or None when the
+    person is in every frame looked at:
+    "vtest.avi: nobody found in frames 24, 26; someone else in the person's box in frames 25,
+    27–60 (not followed); those frames have no joints, 1–23 kept" (kept=False: without the
+    last part)."""
+    g = gaps(data, first, last)
+    parts = []
+    if g["nobody"]:
+        parts.append(f"{UNFOUND_REASONS['nobody']} in {_frames(g['nobody'])}")
+    if g["other_person"]:
+        parts.append(f"{UNFOUND_REASONS['other_person']} in {_frames(g['other_person'])} (not followed)")
+    if not parts:
+        return None
+    if kept:
+        then += (f", {frame_ranges(g['kept'], most=4)} kept" if g["kept"] else ", no frame has the person")
+    return f"{label}: {'; '.join(parts)}; {then}"
 
 
 def read_keypoints(path):

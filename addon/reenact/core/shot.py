@@ -100,9 +100,11 @@ def load_json(path, what="shot file"):
         raise ShotError(f"{path}:{exc.lineno}:{exc.colno}: {exc.msg}") from None
 
 
-def load(path, clip=None, constraints_path=None):
+def load(path, clip=None, constraints_path=None, keypoints_given=False):
     """Read and validate a shot file (plus an optional separate constraints file). `clip`
-    overrides the file's clip. Returns a normalised dict (see validate)."""
+    overrides the file's clip; keypoints_given: the caller adds shot["keypoints"] (./reenact
+    track --detect/--keypoints), so a shot with neither keyframes nor markers is complete.
+    Returns a normalised dict (see validate)."""
     data = load_json(path)
     if constraints_path:
         extra = load_json(constraints_path, "constraints file")
@@ -116,7 +118,7 @@ def load(path, clip=None, constraints_path=None):
         if not isinstance(data, dict):
             raise ShotError(f"{path}: expected a JSON object at the top level")
         data = dict(data, constraints=list(data.get("constraints") or []) + extra)
-    shot = validate(data, path)
+    shot = validate(data, path, keypoints_given)
     base = os.path.dirname(os.path.abspath(path))
     if isinstance(shot.get("keypoints"), str):
         kp_path = os.path.normpath(os.path.join(base, shot["keypoints"]))
@@ -271,7 +273,7 @@ def validate_crop(src, where, c, size=None):
     return {"rect": [int(v) for v in rect], "scale": scale}
 
 
-def validate(data, src="<shot>"):
+def validate(data, src="<shot>", keypoints_given=False):
     """Check a shot dict (from JSON or from the add-on) and return a normalised copy.
     Raises ShotError naming `src` and the offending field."""
     if not isinstance(data, dict):
@@ -297,7 +299,7 @@ def validate(data, src="<shot>"):
         # no camera: core.trackjob estimates it from the keyframes' markers (the model's height
         # and the floor under the feet fix the rest), and reports what it found
         shot["camera"] = None
-        return _validate_rest(src, data, shot, {})
+        return _validate_rest(src, data, shot, {}, keypoints_given)
     if not isinstance(cam, dict):
         _fail(src, "camera", "expected {focal_px, cam_from_world, ...}, or leave it out to estimate it")
     camera = {"focal_px": _number(src, "camera.focal_px", cam.get("focal_px"))}
@@ -322,10 +324,10 @@ def validate(data, src="<shot>"):
             _fail(src, f"camera.cam_from_world_per_frame.{k}", "key must be a frame number")
         camera["cam_from_world_per_frame"][f] = _matrix4(src, f"camera.cam_from_world_per_frame.{k}", m)
     shot["camera"] = camera
-    return _validate_rest(src, data, shot, camera)
+    return _validate_rest(src, data, shot, camera, keypoints_given)
 
 
-def _validate_rest(src, data, shot, camera):
+def _validate_rest(src, data, shot, camera, keypoints_given=False):
     if data.get("crop") is not None:
         shot["crop"] = validate_crop(src, "crop", data["crop"], camera.get("size"))
 
@@ -434,7 +436,7 @@ def _validate_rest(src, data, shot, camera):
         settings["tracker"] = dict(tracker)
     shot["settings"] = settings
 
-    if not shot["keyframes"] and not shot["markers"] and "keypoints" not in shot:
+    if not shot["keyframes"] and not shot["markers"] and "keypoints" not in shot and not keypoints_given:
         _fail(src, "keyframes", "the shot needs at least one keyframe pose, one frame of 2D joint markers "
               "or a keypoint network's joints (keypoints)")
     return shot

@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import native
 from . import constraint_kinds
+from . import keypoints as _kp
 from . import quat
 
 MIN_ALIGN_MARKERS = 6
@@ -377,7 +378,8 @@ def track(shot, video_range=None, progress=None, stop_after=0):
                 progress(0.0, "estimating the camera from the detected joints")
             lo, hi = video_range or shot.get("frame_range") or (1, clip.frame_count)
             camera, camera_report = estimate_camera(
-                dict(shot, markers=detection_markers(kp, model.landmark_names, lo, hi, min_conf)),
+                dict(shot, markers=detection_markers(kp, model.landmark_names, lo, hi, min_conf,
+                                                     label=clip_label(shot))),
                 (full.width, full.height))
             camera_report["from_detections"] = True
         else:
@@ -386,9 +388,17 @@ def track(shot, video_range=None, progress=None, stop_after=0):
             camera, camera_report = estimate_camera(shot, (full.width, full.height))
         shot = dict(shot, camera=camera)
     keyframes = keyframes_with_markers(shot, describe_spec(shot["model"]), progress)
+    notes = []  # frames left unsolved or without detections, one line each
     if not keyframes and kp:
-        f0 = (video_range or shot.get("frame_range") or (first_detected_frame(kp),))[0]
+        lo, hi = video_range or shot.get("frame_range") or (1, clip.frame_count)
+        f0 = first_alignable_frame(kp, model.landmark_names, lo, hi, min_conf, clip_label(shot))
         keyframes = [keyframe_from_detections(shot, kp, f0, model.landmark_names, min_conf, progress)]
+        if f0 > lo:  # nobody to align before f0: those frames are left, the rest is tracked
+            notes.append(f"{clip_label(shot)}: frames {lo}–{f0 - 1} left unsolved: fewer than "
+                         f"{MIN_ALIGN_MARKERS} confident joints detected there; the first pose is "
+                         f"aligned at frame {f0}")
+            if video_range or shot.get("frame_range"):
+                video_range = (f0, hi)
     if not keyframes:
         raise ValueError("the shot has no keyframe pose and no frame with enough joint markers")
     first, last = video_range or shot.get("frame_range") or (keyframes[0]["frame"], clip.frame_count)
@@ -398,6 +408,9 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     if not inside:
         raise ValueError(f"no keyframe inside frames {first}-{last} (keyframes at "
                          f"{', '.join(str(k['frame']) for k in keyframes)}): align one first")
+    if kp:
+        last, gap_notes = detection_gaps(kp, clip_label(shot), first, last, [k["frame"] for k in inside])
+        notes += gap_notes
     cam = shot["camera"]
     # the tracker sees the crop's pixels; joints_2d are projected in the video's (the shot's)
     view = shot_cameras(shot, cam, clip.frame_count)
@@ -461,7 +474,7 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     status = out["status"]
     return {"frames": frames, "cancelled": status == "cancelled", "status": status,
             "error": video_frames_in(out.get("error")) or None,
-            "warnings": [video_frames_in(w) for w in out.get("warnings") or []],
+            "warnings": notes + [video_frames_in(w) for w in out.get("warnings") or []],
             "keyframes": [k["frame"] for k in keyframes],
             "camera": shot["camera"], "camera_estimate": camera_report}
 
@@ -490,20 +503,55 @@ def confident_joints(keypoints, frame, landmarks, min_conf):
     return {k: [float(v[0]), float(v[1])] for k, v in js.items() if k in landmarks and v[2] >= min_conf}
 
 
-def first_detected_frame(keypoints):
-    frames = sorted(int(f) for f, js in keypoints["frames"].items() if js)
-    if not frames:
-        raise ValueError("the detector found nobody in any frame of the keypoints")
-    return frames[0]
+def clip_label(shot):
+    """The clip as named in one-line messages: its file name."""
+    return os.path.basename(shot.get("clip") or "") or "the clip"
 
 
-def detection_markers(keypoints, landmarks, first, last, min_conf, count=5):
+def first_alignable_frame(keypoints, landmarks, first, last, min_conf, label):
+    """The first frame of [first, last] with MIN_ALIGN_MARKERS confident joints: where a shot
+    without keyframes is aligned from the detections. None there: ValueError naming the frames
+    (and why the detector found no one: nobody, or someone else in the person's box)."""
+    for f in range(first, last + 1):
+        if len(confident_joints(keypoints, f, landmarks, min_conf)) >= MIN_ALIGN_MARKERS:
+            return f
+    why = _kp.gap_message(keypoints, label, first, last, then="nothing to align", kept=False)
+    raise ValueError((why + "; " if why else f"{label}: ") +
+                     f"no frame of {first}–{last} has {MIN_ALIGN_MARKERS} confident joints to align "
+                     "the first pose from: give the shot a keyframe")
+
+
+def detection_gaps(keypoints, label, first, last, key_frames):
+    """Frames of [first, last] the detector looked at and found nobody (or someone else) in:
+    (the last frame worth tracking, [one line each]). Past the last keyframe and the last
+    detection there is nothing to hold the model to the person (they left the frame, or the
+    detector stopped following): those frames are left unsolved and said so; gaps before are
+    tracked from the image and the keyframes, and said so."""
+    looked = {int(f): js for f, js in keypoints["frames"].items() if first <= int(f) <= last}
+    seen = [f for f, js in looked.items() if js]
+    end = max(seen + list(key_frames) + [first])
+    tail = [f for f in range(end + 1, last + 1) if f in looked]
+    notes = []
+    if tail and len(tail) == last - end:   # every trailing frame looked at, nobody followed there
+        why = _kp.gap_message(keypoints, label, end + 1, last, then="no detection and no keyframe "
+                              f"after frame {end}", kept=False)
+        notes.append(f"{why}: frames {end + 1}–{last} left unsolved, {first}–{end} kept")
+        last = end
+    inner = dict(keypoints, frames={f: js for f, js in looked.items() if f <= last})
+    why = _kp.gap_message(inner, label, then="tracked there from the image and keyframes alone", kept=False)
+    if why:
+        notes.insert(0, why)
+    return last, notes
+
+
+def detection_markers(keypoints, landmarks, first, last, min_conf, count=5, label=None):
     """Up to `count` frames spread over [first, last] with at least MIN_ALIGN_MARKERS confident
     joints, as markers ({frame, joints}): what the camera estimate reads when nobody marked."""
     good = [f for f in range(first, last + 1)
             if len(confident_joints(keypoints, f, landmarks, min_conf)) >= MIN_ALIGN_MARKERS]
     if not good:
-        raise ValueError(f"frames {first}-{last}: the detector found nobody with at least {MIN_ALIGN_MARKERS} "
+        where = f"{label}: frames {first}–{last}" if label else f"frames {first}-{last}"
+        raise ValueError(f"{where}: the detector found nobody with at least {MIN_ALIGN_MARKERS} "
                          "confident joints; the camera cannot be estimated (give the shot a camera)")
     pick = sorted({good[round(i * (len(good) - 1) / max(count - 1, 1))] for i in range(min(count, len(good)))})
     return [{"frame": f, "joints": confident_joints(keypoints, f, landmarks, min_conf)} for f in pick]

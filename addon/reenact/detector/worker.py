@@ -15,10 +15,22 @@ the previous frame's landmarks (1.5x their extent, so the detector sees the whol
 context), scaled to CROP_PX (small figures, ~80-100 px tall in vtest and the old film, are
 enlarged ~3x) and run through the person detector + landmark model; the landmarks are mapped
 back to full-frame pixels; the landmark model runs in video mode (it starts from its previous
-landmarks). A person found whose centre is far from the followed box is someone else: the frame
-is left empty and the box kept. When the person is lost the box widens a little each frame (up
-to LOST_MAX x its last size), and without --roi the whole frame is searched again after
-LOST_FRAMES frames.
+landmarks). When the person is lost the box widens a little each frame (up to LOST_MAX x its
+last size), and without --roi the whole frame is searched again after LOST_FRAMES frames.
+
+Identity: where people cross, the crop holds two of them and the network may take the other one
+(on vtest, at the sign's pole, frame 27). A person found is someone else when their centre is far
+from the followed box (continuity), or when their torso's colours are unlike the followed
+person's recent ones (appearance: the Bhattacharyya distance of the torso's HSV histogram,
+brightness taken relative to the box around it so flicker does not count, to the recent torsos'
+mean): beyond OTHER_SURE at once, beyond OTHER_APPEARANCE when ODD_RUN judged frames in a row
+are (a switch lasts; an odd torso or two, an arm across it, compression noise on a dark coat,
+do not). A frame beyond OTHER_APPEARANCE not yet shown to be a switch keeps its joints but moves
+neither the box nor the recent mean; when the switch is shown it is emptied too. The recent mean follows the person's own slow changes
+(turning, a wall behind them) but not a switch, which changes the colours from one frame to the
+next. Someone else is not followed: the frame is left empty, the box stays where the person was
+last found, and the frame is listed in KP.json's "unfound" as "other_person" (frames where
+nobody was found: "nobody").
 
 stderr: one line per frame looked at, `frame N/M` (N of M frames to look at), so a caller can
 show progress and kill the process to cancel; errors are one line `reenact: error: ...`.
@@ -46,6 +58,20 @@ LOST_MAX = 2.0                  # up to this x the last found box (wider would t
 LOST_FRAMES = 10                # without --roi, lost this long: search the whole frame again
 SAME_PERSON = 0.45              # a found person's centre within this x crop side of the box
 MIN_CONFIDENCE = 0.5            # the network's person/landmark thresholds
+# appearance (see the docstring), chosen on vtest frames 1-60 with the ROI on the man in the black
+# coat, on the same man leaving a crop of vtest (the tests' clip) and on the old film's frames
+# 1-331 with the ROI on the man walking to the wall: the man the vtest walker crosses at the
+# pole is 0.81 from his recent torsos at the switch (frame 27) and 0.53-0.92 after it; the people
+# followed are within 0.49 of their own recent torsos (climbing, back turned) except single
+# frames (old film frame 308: 0.53) and, on an MJPEG re-encode of the vtest crop, frames 7-8
+# (0.73, 0.52: the chroma noise on his black coat)
+OTHER_APPEARANCE = 0.5
+OTHER_SURE = 0.8
+ODD_RUN = 3                     # this many judged frames in a row beyond OTHER_APPEARANCE: a switch
+REF_FRAMES = 3                  # the first torsos averaged before any is judged
+REF_UPDATE = 0.3                # then each accepted torso moves the recent mean by this much
+TORSO = (11, 12, 24, 23)        # BlazePose shoulders and hips, in order round the torso
+MIN_TORSO_PX = 40               # a smaller torso (far, edge-on) is not judged
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 KEYPOINTS_PY = os.path.join(os.path.dirname(HERE), "core", "keypoints.py")
@@ -178,6 +204,72 @@ def _run_full(pose, frame_rgb):
     return pts
 
 
+def torso_colours(frame_rgb, pts, box):
+    """The torso's colour signature (see the docstring): an H x S x relative-V histogram summing
+    to 1 of the pixels inside the shoulders-hips quadrilateral, or None where the torso is
+    unsure or too small to judge."""
+    import cv2
+    import numpy as np
+    quad = pts[list(TORSO)]
+    if quad[:, 2].min() < MIN_CONFIDENCE:
+        return None
+    h, w = frame_rgb.shape[:2]
+    half = box.side / 2
+    x0, y0 = max(int(box.cx - half), 0), max(int(box.cy - half), 0)
+    x1, y1 = min(int(box.cx + half) + 1, w), min(int(box.cy + half) + 1, h)
+    if x1 - x0 < 4 or y1 - y0 < 4:
+        return None
+    hsv = cv2.cvtColor(np.ascontiguousarray(frame_rgb[y0:y1, x0:x1]), cv2.COLOR_RGB2HSV)
+    mask = np.zeros(hsv.shape[:2], np.uint8)
+    cv2.fillConvexPoly(mask, np.round(quad[:, :2] - (x0, y0)).astype(np.int32), 255)
+    inside = mask > 0
+    if inside.sum() < MIN_TORSO_PX:
+        return None
+    v = hsv[..., 2].astype(np.float32)
+    rel = np.clip(v / max(float(np.median(v)), 1.0), 0.0, 1.999)   # brightness / the box's median
+    hist, _ = np.histogramdd(np.stack([hsv[..., 0][inside] / 180.0, hsv[..., 1][inside] / 256.0,
+                                       rel[inside] / 2.0], axis=1),
+                             bins=(8, 4, 4), range=((0, 1), (0, 1), (0, 1)))
+    return (hist / hist.sum()).astype(np.float32)
+
+
+def appearance_distance(a, b):
+    """Bhattacharyya distance of two signatures: 0 the same colours, 1 nothing shared."""
+    import numpy as np
+    return float(np.sqrt(max(0.0, 1.0 - float(np.sum(np.sqrt(a * b))))))
+
+
+class Identity:
+    """The followed person's recent torso colours (the mean of the first REF_FRAMES, then a
+    running mean of the accepted ones) and the verdict on each torso found."""
+
+    def __init__(self):
+        self.ref, self.seen, self.odd = None, 0, []    # odd: the judged frames just before, unlike
+
+    def judge(self, sig, frame):
+        """("same" | "odd" (unlike, not long enough to tell: kept, not followed) | "other",
+        the odd frames before this one that an "other" shows were someone else too)."""
+        if sig is None or self.ref is None or self.seen < REF_FRAMES:
+            return "same", []
+        d = appearance_distance(self.ref, sig)
+        if d <= OTHER_APPEARANCE:
+            self.odd = []
+            return "same", []
+        self.odd.append(frame)
+        if d > OTHER_SURE or len(self.odd) >= ODD_RUN:
+            return "other", self.odd[:-1]       # (the run goes on: so is the next unlike frame)
+        return "odd", []
+
+    def accept(self, sig):
+        if sig is None:
+            return
+        if self.seen < REF_FRAMES:
+            self.ref = sig if self.ref is None else (self.ref * self.seen + sig) / (self.seen + 1)
+            self.seen += 1
+        else:
+            self.ref = (1 - REF_UPDATE) * self.ref + REF_UPDATE * sig
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="worker.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("video", nargs="?")
@@ -221,7 +313,8 @@ def main(argv=None):
         x, y, w, h = roi
         box = Person(x + w / 2, y + h / 2, max(w, h) * ROI_CONTEXT)
     start_box = box
-    frames, frame_no, done = {}, 0, 0
+    who = Identity()
+    frames, unfound, frame_no, done = {}, {}, 0, 0
     while frame_no < todo[-1]:
         if frame_no + 1 not in todo:
             if not cap.grab():
@@ -233,7 +326,7 @@ def main(argv=None):
             break
         frame_no += 1
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        pts = None
+        pts, sig, other, verdict = None, None, False, "same"
         if box is None:
             finder = finder or _offline_pose(video_mode=False)
             pts = _run_full(finder, rgb)
@@ -241,19 +334,31 @@ def main(argv=None):
             pts = _run_crop(tracker, rgb, box)
             if pts is not None:
                 found = Person.from_points(pts)
-                if np.hypot(found.cx - box.cx, found.cy - box.cy) > SAME_PERSON * box.side:
-                    pts = None          # someone else came into the crop: forget them
-                    tracker.reset()
-        if pts is not None:
+                other = np.hypot(found.cx - box.cx, found.cy - box.cy) > SAME_PERSON * box.side
+        if pts is not None and not other:
+            sig = torso_colours(rgb, pts, Person.from_points(pts))
+            verdict, odd_before = who.judge(sig, frame_no)
+            other = verdict == "other"
+            for f in odd_before:        # the odd frames before were the switch's first
+                frames[f], unfound[f] = {}, "other_person"
+        if other:
+            pts = None                  # someone else: not followed, the box stays
+            tracker.reset()
+        if pts is not None and verdict == "odd":
+            frames[frame_no] = kp.map_blazepose(pts)    # kept, but neither box nor colours move
+            lost = 0
+        elif pts is not None:
             new = Person.from_points(pts)
             ref = last_found or box
             if ref is not None:         # the box follows, its size changing smoothly
                 new.side = float(np.clip(new.side, ref.side / 1.25, ref.side * 1.25))
             box = last_found = new
             lost = 0
+            who.accept(sig)
             frames[frame_no] = kp.map_blazepose(pts)
         else:
             frames[frame_no] = {}
+            unfound[frame_no] = "other_person" if other else "nobody"
             lost += 1
             if box is not None:
                 ref = last_found or start_box
@@ -271,7 +376,8 @@ def main(argv=None):
     settings = {"range": [first, last] if args.range else None, "roi": list(roi) if roi else None,
                 "every": args.every}
     data = kp.make_keypoints(os.path.abspath(args.video), (width, height), frames, identity(),
-                             settings, fps=fps, frame_count=count, cache_key=args.cache_key)
+                             settings, fps=fps, frame_count=count, cache_key=args.cache_key,
+                             unfound=unfound)
     data["settings"]["crop_px"] = CROP_PX
     kp.write_atomic(args.out, data)
     return 0

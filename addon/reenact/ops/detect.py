@@ -127,6 +127,10 @@ class REENACT_OT_detect_joints(bpy.types.Operator):
             how = "Detect Joints"
         counts = clip_tracks.write_tracks(clip, data, self.threshold)
         _report_written(self, clip, counts, how)
+        gaps = K.gap_message(data, os.path.basename(clip_path(clip)), then="no markers written there")
+        if gaps:  # the frames with the person are written all the same; the artist is told
+            print(f"reenact: warning: {gaps}", flush=True)
+            self.report({'WARNING'}, gaps)
         return {'FINISHED'}
 
     @reported
