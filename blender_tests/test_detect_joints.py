@@ -150,5 +150,63 @@ class DetectJoints(unittest.TestCase):
         self.assertEqual(sorted(clip_tracks.shot_keypoints(clip, list(tracks))["frames"]), [2, 3, 4])
 
 
+VTEST = "/usr/share/doc/opencv-doc/examples/data/vtest.avi"
+
+
+@unittest.skipIf(not os.path.isfile(VTEST), f"needs {VTEST} (Debian's opencv-doc)")
+class DetectBadFootage(unittest.TestCase):
+    """A person leaving the frame, with a couple walking in later: right.avi, the right part of
+    vtest cut losslessly with ffmpeg, which the man in the black coat walks out of at ~24."""
+
+    def test_person_leaving_the_frame_is_said_and_the_rest_kept(self):
+        import contextlib
+        import io
+        import shutil
+        import subprocess
+
+        if not os.path.isfile(DETECT_PY):
+            self.skipTest(f"no detector venv ({DETECT_PY}): run requirements/ensure_venv.sh detect")
+        if not shutil.which("ffmpeg"):
+            self.skipTest("needs ffmpeg (Debian package) to cut the clip")
+        os.makedirs(DIR, exist_ok=True)
+        video = os.path.join(DIR, "right.avi")
+        subprocess.run(["ffmpeg", "-loglevel", "error", "-y", "-i", VTEST, "-frames:v", "36",
+                        "-vf", "crop=328:300:440:130", "-c:v", "ffv1", video], check=True)
+        bpy.ops.wm.read_homefile(use_empty=True)
+        clip = bpy.data.movieclips.load(video)
+        scene = bpy.context.scene
+        scene.active_clip = clip
+        scene.frame_start, scene.frame_end = 1, 36
+        w, h = clip.size
+        # the artist's box around him at frame 1 (two selected tracks), and their own neck marker
+        # at frame 30, where he is gone: neither may be touched
+        for name, (x, y) in (("box_a", (197, 112)), ("box_b", (248, 188))):
+            t = clip.tracking.tracks.new(name=name, frame=1)
+            t.markers[0].co = (x / w, 1 - y / h)
+            t.select = True
+        neck = clip.tracking.tracks.new(name="neck", frame=30)
+        neck.markers[0].co = (0.25, 0.5)
+        neck.select = False
+        prefs.get().detector_python = DETECT_PY
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            r = bpy.ops.reenact.detect_joints(roi='SELECTED')
+        self.assertEqual(r, {'FINISHED'})
+        lines = [l for l in out.getvalue().splitlines() if l.startswith("reenact: warning:")]
+        self.assertEqual(len(lines), 1, out.getvalue())
+        self.assertRegex(lines[0], r"^reenact: warning: right\.avi: nobody found in frames 2[0-9]–.*; "
+                                   r"no markers written there, 1–2[0-9] kept$")
+        last = int(lines[0].rsplit("1–", 1)[1].split()[0])
+        tracks = clip.tracking.tracks
+        for j in ("left_shoulder", "right_hip", "left_knee", "pelvis"):
+            self.assertEqual([m.frame for m in tracks[j].markers], list(range(1, last + 1)), j)
+        # no marker after he left (the couple walking in at the right is not him)
+        self.assertFalse([m.frame for t in tracks if t.name not in ("box_a", "box_b", "neck")
+                          for m in t.markers if m.frame > last])
+        self.assertEqual([m.frame for m in tracks["neck"].markers if m.frame > last], [30])
+        self.assertEqual(tuple(round(v, 6) for v in tracks["neck"].markers.find_frame(30).co), (0.25, 0.5))
+        self.assertEqual([m.frame for m in tracks["box_a"].markers], [1])
+
+
 if __name__ == "__main__":
     _harness.run()

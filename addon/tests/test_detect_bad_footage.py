@@ -66,8 +66,8 @@ def test_detect_video_with_nobody(env):
 
 
 def test_detect_person_leaving_the_frame(env):
-    """He walks out of right.avi's left edge at ~24; a couple walks in from the right later and
-    is not taken for him (without the appearance check the box took them at frame 36)."""
+    """He walks out of right.avi's left edge at ~24 (a couple walks in from the right later):
+    the frames with him are kept, the rest said in one line."""
     out = env["dir"] / "right.kp.json"
     rc, so, se = reenact(env, "detect", str(env["dir"] / "right.avi"), "--out", str(out), "--roi", ROI_RIGHT)
     assert rc == 0, se
