@@ -1,15 +1,14 @@
 """Detect Joints and Import Keypoints (Clip Editor › Sidebar › Reenact): a 2D joint detector's
 output as one Clip Editor track per joint (blender/clip_tracks.py). The detector runs in its own
 venv's python as a subprocess (core.keypoints.run_detector, cached), never in Blender's Python;
-the modal operator polls it from a timer, Esc kills it and changes nothing. Both operators are
-undoable (REGISTER, UNDO): the tracks are clip data, in Blender's undo like a hand-placed marker."""
+the modal operator polls it from a timer (ops/modal_job.py), Esc kills it and changes nothing.
+Both operators are undoable (REGISTER, UNDO): the tracks are clip data, in Blender's undo like a hand-placed marker."""
 import os
-import threading
 
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import reported
+from . import modal_job, reported
 from .track import UserError, clip_path, context_clip, video_frame
 from ..blender import clip_tracks, prefs
 from ..core import keypoints as K
@@ -59,29 +58,22 @@ def _report_written(op, clip, counts, how):
     op.report({'INFO'}, text)
 
 
-class _DetectRun:
-    """run_detector on a worker thread; the modal operator polls it."""
-    def __init__(self, video, rng, roi, python):
-        self.args = (video, rng, roi, python)
-        self.cancel = threading.Event()
-        self.done, self.total = 0, max(1, rng[1] - rng[0] + 1)
-        self.result = self.error = None
-        self.thread = threading.Thread(target=self._work, daemon=True)
+def _detect_job(video, rng, roi, python):
+    """run_detector as a modal_job.Job: progress "frame N/M", cancelled by the job's event."""
+    def work(job):
+        def progress(done, total):
+            job.progress, job.status = done / max(1, total), f"frame {done}/{total}"
 
-    def _progress(self, done, total):
-        self.done, self.total = done, total
-
-    def _work(self):
-        video, rng, roi, python = self.args
-        out = os.path.join(K.default_cache_dir(), f".blender-{os.getpid()}-{id(self)}.json")
+        if job.cancel.is_set():  # Esc before the first tick: the worker was never started
+            raise K.DetectCancelled(f"{video}: detection cancelled")
+        out = os.path.join(K.default_cache_dir(), f".blender-{os.getpid()}-{id(job)}.json")
         try:
-            self.result = K.run_detector(video, out, rng, roi, python=python, progress=self._progress,
-                                         cancel=self.cancel.is_set)
-        except Exception as exc:  # noqa: BLE001 - reported on the main thread
-            self.error = exc
+            return K.run_detector(video, out, rng, roi, python=python, progress=progress,
+                                  cancel=job.cancel.is_set)
         finally:
             if os.path.exists(out):
                 os.remove(out)   # the cache keeps the result; this copy was only passed on
+    return modal_job.Job(work, status=f"frame 0/{max(1, rng[1] - rng[0] + 1)}")
 
 
 class REENACT_OT_detect_joints(bpy.types.Operator):
@@ -100,9 +92,6 @@ class REENACT_OT_detect_joints(bpy.types.Operator):
         default='AUTO')
     threshold: FloatProperty(name="Confidence Threshold", default=0.5, min=0.0, max=1.0,
                              description="Markers below this confidence are muted")
-
-    _run = None
-    _timer = None
 
     @classmethod
     def poll(cls, context):
@@ -151,56 +140,26 @@ class REENACT_OT_detect_joints(bpy.types.Operator):
     def invoke(self, context, event):
         clip, path, rng, roi, python = self._prepare(context)
         self._clip_name = clip.name
-        self._run = _DetectRun(path, rng, roi, python)
-        state = context.window_manager.reenact_detect
-        state.running, state.progress, state.status = True, 0.0, "starting the detector"
-        self._run.thread.start()
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.2, window=context.window)
-        wm.modal_handler_add(self)
-        wm.progress_begin(0, 100)
-        return {'RUNNING_MODAL'}
+        return modal_job.begin(self, context, _detect_job(path, rng, roi, python), "reenact_detect",
+                               "starting the detector", redraw=('CLIP_EDITOR',))
 
-    def modal(self, context, event):
-        run, state = self._run, context.window_manager.reenact_detect
-        if event.type == 'ESC' and event.value == 'PRESS':
-            run.cancel.set()
-            state.status = "cancelling ..."
-            return {'RUNNING_MODAL'}
-        if event.type != 'TIMER':
-            return {'PASS_THROUGH'}
-        state.progress = 100.0 * run.done / run.total
-        state.status = f"frame {run.done}/{run.total}"
-        context.window_manager.progress_update(int(state.progress))
-        for area in context.screen.areas if context.screen else ():
-            if area.type == 'CLIP_EDITOR':
-                area.tag_redraw()
-        if run.thread.is_alive():
-            return {'RUNNING_MODAL'}
-        return self._end(context)
+    modal = modal_job.modal
 
-    def _end(self, context):
-        run = self._run
-        run.thread.join()
-        wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        state = wm.reenact_detect
-        state.running = False
-        if isinstance(run.error, K.DetectCancelled):
+    def job_ended(self, context, job, state):
+        if isinstance(job.error, K.DetectCancelled):
             state.status = "cancelled; nothing changed"
             self.report({'WARNING'}, "Detect Joints cancelled; the tracks are unchanged")
             return {'CANCELLED'}
-        if run.error is not None:
-            state.status = f"failed: {str(run.error).splitlines()[0]}"
-            self.report({'ERROR'}, str(run.error).splitlines()[0])
+        if job.error is not None:
+            state.status = f"failed: {str(job.error).splitlines()[0]}"
+            self.report({'ERROR'}, str(job.error).splitlines()[0])
             return {'CANCELLED'}
         clip = bpy.data.movieclips.get(self._clip_name)
         if clip is None:
             self.report({'ERROR'}, f"clip '{self._clip_name}' was removed while detecting")
             return {'CANCELLED'}
         state.status = "done"
-        return self._write(context, clip, run.result)
+        return self._write(context, clip, job.result)
 
 
 def read_any(path, fmt, first_image_id=0):

@@ -3,7 +3,6 @@ Track Actor. Thin: the shot is exported to the same dict a shot file holds (core
 by core.trackjob, the code `./reenact track --clip` runs too."""
 import json
 import math
-import threading
 import os
 import time
 
@@ -12,7 +11,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from .. import native
 from ..blender import armature
-from . import run_reported
+from . import modal_job, run_reported
 from ..blender import props
 from ..core import constraint_kinds, posecurve
 from ..core import shot as shotfmt
@@ -656,36 +655,17 @@ def save_to_library(context, action, meta):
 
 # -- Track Actor -----------------------------------------------------------------------------
 
-class _TrackRun:
-    """The tracker on a worker thread; the modal operator polls it from a timer."""
-    def __init__(self, shot, video_range, stop_after=0):
-        self.shot = shot
-        self.stop_after = stop_after
-        self.range = video_range
-        self.cancel = threading.Event()
-        self.progress = 0.0
-        self.status = "starting"
-        self.frames_done = []
-        self.result = None
-        self.error = None
-        self.thread = threading.Thread(target=self._work, daemon=True)
+def _track_job(shot, video_range, stop_after=0):
+    """trackjob.track as a modal_job.Job: its progress and message, cancelled by the job's event."""
+    def work(job):
+        def progress(fraction, message, frames=None):
+            job.progress, job.status = fraction, message
+            return not job.cancel.is_set()
 
-    def _progress(self, fraction, message, frames=None):
-        self.progress = fraction
-        self.status = message
-        if frames is not None:
-            self.frames_done = frames
-        return not self.cancel.is_set()
-
-    def _work(self):
-        if self.cancel.is_set():  # Esc before the first poll: nothing was started
-            self.result = {"frames": [], "cancelled": True, "status": "cancelled", "error": None, "warnings": []}
-            return
-        try:
-            self.result = trackjob.track(self.shot, self.range, progress=self._progress,
-                                         stop_after=self.stop_after)
-        except Exception as exc:  # noqa: BLE001 - reported on the main thread
-            self.error = exc
+        if job.cancel.is_set():  # Esc before the first tick: nothing was started
+            return {"frames": [], "cancelled": True, "status": "cancelled", "error": None, "warnings": []}
+        return trackjob.track(shot, video_range, progress=progress, stop_after=stop_after)
+    return modal_job.Job(work, status="starting")
 
 
 class REENACT_OT_track_actor(bpy.types.Operator):
@@ -708,9 +688,6 @@ class REENACT_OT_track_actor(bpy.types.Operator):
     stop_after_frames: IntProperty(
         name="Stop After", default=0, min=0, options={'HIDDEN', 'SKIP_SAVE'},
         description="Cancel after this many tracked frames, as Esc would (scripts and tests)")
-
-    _run = None
-    _timer = None
 
     @classmethod
     def poll(cls, context):
@@ -766,54 +743,20 @@ class REENACT_OT_track_actor(bpy.types.Operator):
             return run_reported(self, lambda: (_ for _ in ()).throw(exc))
         self._obj_name, self._clip_name, self._shot, self._rng = obj.name, clip.name, shot, rng
         self._t0 = time.monotonic()
-        self._run = _TrackRun(shot, (video_frame(clip, rng[0]), video_frame(clip, rng[1])), self.stop_after_frames)
-        state = context.window_manager.reenact_track
-        state.running, state.progress, state.status = True, 0.0, "starting"
-        # the thread starts at the first timer tick, after the events already queued (an Esc
-        # pressed at once cancels before any work, however short the shot)
-        self._started = False
-        self._timer = context.window_manager.event_timer_add(0.2, window=context.window)
-        context.window_manager.modal_handler_add(self)
-        context.window_manager.progress_begin(0, 100)
-        return {'RUNNING_MODAL'}
+        job = _track_job(shot, (video_frame(clip, rng[0]), video_frame(clip, rng[1])), self.stop_after_frames)
+        return modal_job.begin(self, context, job, "reenact_track", "starting",
+                               redraw=('CLIP_EDITOR', 'VIEW_3D'))
 
-    def modal(self, context, event):
-        run = self._run
-        state = context.window_manager.reenact_track
-        if event.type == 'ESC' and event.value == 'PRESS':
-            run.cancel.set()
-            state.status = "cancelling ..."
-            return {'RUNNING_MODAL'}
-        if event.type != 'TIMER':
-            return {'PASS_THROUGH'}  # the UI stays live while the tracker works
-        if not self._started:
-            self._started = True
-            run.thread.start()
-        state.progress = 100.0 * run.progress
-        state.status = run.status
-        context.window_manager.progress_update(int(state.progress))
-        for area in context.screen.areas if context.screen else ():
-            if area.type in ('CLIP_EDITOR', 'VIEW_3D'):
-                area.tag_redraw()
-        if run.thread.is_alive():
-            return {'RUNNING_MODAL'}
-        return self._end(context)
+    modal = modal_job.modal
 
-    def _end(self, context):
-        run = self._run
-        run.thread.join()
-        wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        state = wm.reenact_track
-        state.running = False
+    def job_ended(self, context, job, state):
         obj = bpy.data.objects.get(self._obj_name)
         clip = bpy.data.movieclips.get(self._clip_name)
-        if run.error is not None:
-            state.status = f"failed: {str(run.error).splitlines()[0]}"
-            self.report({'ERROR'}, f"tracking failed: {str(run.error).splitlines()[0]}")
+        if job.error is not None:
+            state.status = f"failed: {str(job.error).splitlines()[0]}"
+            self.report({'ERROR'}, f"tracking failed: {str(job.error).splitlines()[0]}")
             return {'CANCELLED'}
-        result = run.result
+        result = job.result
         if result.get("cancelled"):
             mode = obj.reenact.on_cancel if self.on_cancel == 'ACTOR' else self.on_cancel
             if mode == 'DISCARD' or not result["frames"]:
