@@ -4,7 +4,7 @@ blender/armature.py."""
 import bpy
 from bpy.props import BoolProperty, FloatProperty, StringProperty
 
-from . import run_reported
+from . import reported, run_reported
 from ..blender import props
 from ..core import rig
 from ..blender.armature import (RigError, _copy_settings_from_prefs, _set_solid_props, _store_desc,
@@ -29,10 +29,8 @@ class REENACT_OT_add_robot_model(bpy.types.Operator):
                               description="Shoulder joint to wrist (0: from height)")
     name: StringProperty(name="Name", default="Robot")
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         if context.object is not None and context.object.mode != 'OBJECT':
             bpy.ops.object.mode_set(mode='OBJECT')
         measurements = {k: getattr(self, k) for k in ("shoulder_width", "hip_width", "leg_length", "arm_length")
@@ -79,10 +77,8 @@ class REENACT_OT_map_rig(bpy.types.Operator):
     def poll(cls, context):
         return context.active_object is not None and context.active_object.type == 'ARMATURE'
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         obj = context.active_object
         if obj is None or obj.type != 'ARMATURE':
             raise RigError("select an armature to map")

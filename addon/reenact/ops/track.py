@@ -11,7 +11,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from .. import native
 from ..blender import armature
-from . import modal_job, run_reported
+from . import modal_job, reported, run_reported
 from ..blender import props
 from ..core import constraint_kinds, posecurve
 from ..core import shot as shotfmt
@@ -235,10 +235,8 @@ class REENACT_OT_setup_from_clip(bpy.types.Operator):
     filepath: StringProperty(name="Clip File", subtype='FILE_PATH', default="",
                              description="Load this video first (empty: the Clip Editor's clip)")
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         if self.filepath:
 
             path = bpy.path.abspath(self.filepath)
@@ -275,10 +273,8 @@ class REENACT_OT_mark_keyframe(bpy.types.Operator):
     bl_label = "Mark Keyframe"
     bl_options = {'REGISTER', 'UNDO'}
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         obj = _need_actor(context)
         frame = context.scene.frame_current
         upsert_keyframe(obj, frame, armature.read_pose(obj))
@@ -303,10 +299,8 @@ class REENACT_OT_jump_to_keyframe(bpy.types.Operator):
 
     index: IntProperty(default=-1, description="Keyframe index (-1: the selected one)")
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         obj = _need_actor(context)
         kfs, i = _chosen_keyframe(obj, self.index)
         obj.reenact.keyframe_index = i
@@ -323,10 +317,8 @@ class REENACT_OT_remove_keyframe(bpy.types.Operator):
 
     index: IntProperty(default=-1, description="Keyframe index (-1: the selected one)")
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         obj = _need_actor(context)
         kfs, i = _chosen_keyframe(obj, self.index)
         frame = kfs[i].frame
@@ -345,10 +337,8 @@ class REENACT_OT_add_joint_marker(bpy.types.Operator):
 
     joint: StringProperty(name="Joint")
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         obj = _need_actor(context)
         clip = context_clip(context)
         if clip is None:
@@ -381,10 +371,8 @@ class REENACT_OT_align_from_markers(bpy.types.Operator):
 
     frame: IntProperty(default=-1, description="Scene frame (-1: the current frame)")
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         obj = _need_actor(context)
         clip = context_clip(context)
         if clip is None:
@@ -484,10 +472,8 @@ class REENACT_OT_add_scene_constraint(bpy.types.Operator):
             self.frame_end = context.scene.frame_end
         return context.window_manager.invoke_props_dialog(self)
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         obj = _need_actor(context)
         scene = context.scene
         segment = self.segment or default_segment(obj, self.kind)
@@ -528,10 +514,8 @@ class REENACT_OT_remove_scene_constraint(bpy.types.Operator):
 
     index: IntProperty(default=-1)
 
+    @reported
     def execute(self, context):
-        return run_reported(self, lambda: self._run(context))
-
-    def _run(self, context):
         obj = _need_actor(context)
         cs = obj.reenact.constraints
         i = obj.reenact.constraint_index if self.index < 0 else self.index
