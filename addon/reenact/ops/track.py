@@ -282,45 +282,44 @@ class REENACT_OT_mark_keyframe(bpy.types.Operator):
         return {'FINISHED'}
 
 
-def _chosen_keyframe(obj, index):
-    """The armature's keyframes and the index an operator acts on (-1: the selected one)."""
-    kfs = obj.reenact.keyframes
-    i = obj.reenact.keyframe_index if index < 0 else index
-    if not 0 <= i < len(kfs):
-        raise UserError("no such keyframe")
-    return kfs, i
-
-
-class REENACT_OT_jump_to_keyframe(bpy.types.Operator):
-    """Go to this keyframe's frame and show its aligned pose"""
-    bl_idname = "reenact.jump_to_keyframe"
-    bl_label = "Jump to Keyframe"
+class _KeyframeOp:
+    """An operator on one of the armature's keyframes: `index`, or the selected one."""
     bl_options = {'REGISTER', 'UNDO'}
 
     index: IntProperty(default=-1, description="Keyframe index (-1: the selected one)")
 
+    def chosen(self, context):
+        """(armature, its keyframes, the index acted on)."""
+        obj = _need_actor(context)
+        kfs = obj.reenact.keyframes
+        i = obj.reenact.keyframe_index if self.index < 0 else self.index
+        if not 0 <= i < len(kfs):
+            raise UserError("no such keyframe")
+        return obj, kfs, i
+
+
+class REENACT_OT_jump_to_keyframe(_KeyframeOp, bpy.types.Operator):
+    """Go to this keyframe's frame and show its aligned pose"""
+    bl_idname = "reenact.jump_to_keyframe"
+    bl_label = "Jump to Keyframe"
+
     @reported
     def execute(self, context):
-        obj = _need_actor(context)
-        kfs, i = _chosen_keyframe(obj, self.index)
+        obj, kfs, i = self.chosen(context)
         obj.reenact.keyframe_index = i
         context.scene.frame_set(kfs[i].frame)
         armature.apply_pose(obj, json.loads(kfs[i].pose_json))
         return {'FINISHED'}
 
 
-class REENACT_OT_remove_keyframe(bpy.types.Operator):
+class REENACT_OT_remove_keyframe(_KeyframeOp, bpy.types.Operator):
     """Remove this keyframe (the tracked motion is kept until the next track)"""
     bl_idname = "reenact.remove_keyframe"
     bl_label = "Remove Keyframe"
-    bl_options = {'REGISTER', 'UNDO'}
-
-    index: IntProperty(default=-1, description="Keyframe index (-1: the selected one)")
 
     @reported
     def execute(self, context):
-        obj = _need_actor(context)
-        kfs, i = _chosen_keyframe(obj, self.index)
+        obj, kfs, i = self.chosen(context)
         frame = kfs[i].frame
         kfs.remove(i)
         obj.reenact.keyframe_index = min(i, len(kfs) - 1)
