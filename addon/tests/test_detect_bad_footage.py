@@ -126,3 +126,28 @@ def test_track_detect_video_with_nobody_is_one_line(env, tmp_path):
     lines = [l for l in se.splitlines() if l.startswith("reenact: error:")]
     assert lines == ["reenact: error: grass.avi: nobody found in frames 1–12; nothing to align; no frame of "
                      "1–12 has 6 confident joints to align the first pose from: give the shot a keyframe"], se
+
+
+def test_track_without_keyframes_starts_where_the_person_is_found(env, tmp_path):
+    """No keyframe, the first frames without him (his real detections there taken out, as where
+    he is hidden): the first pose is aligned at the first frame with him, the frames before are
+    left unsolved and said so, the rest tracked (before: an error at frame 1, nothing kept)."""
+    kp_path = env["dir"] / "vtest.kp.json"
+    rc, so, se = reenact(env, "detect", VTEST, "--range", "1:30", "--roi", ROI_VTEST, "--out", str(kp_path))
+    assert rc == 0, se
+    kp = json.load(open(kp_path))
+    for f in ("1", "2", "3"):
+        kp["frames"][f] = {}
+        kp.setdefault("unfound", {})[f] = "nobody"
+    (tmp_path / "kp.json").write_text(json.dumps(kp))
+    shot = json.load(open(VTEST_SHOT))
+    shot.pop("markers")
+    shot["frame_range"], shot["keypoints"] = [1, 8], "kp.json"
+    (tmp_path / "shot.json").write_text(json.dumps(shot))
+    out = tmp_path / "track.json"
+    rc, so, se = reenact(env, "track", "--clip", VTEST, "--alignment", str(tmp_path / "shot.json"), "--json", str(out))
+    assert rc == 0, se
+    assert ("reenact: warning: vtest.avi: frames 1–3 left unsolved: fewer than 6 confident joints detected "
+            "there; the first pose is aligned at frame 4") in warnings(se), se
+    frames = [f["frame"] for f in json.load(open(out))["frames"]]
+    assert frames[0] == 4 and frames == list(range(4, frames[-1] + 1)), frames
