@@ -55,6 +55,31 @@ def test_openpose_body25_maps_joints_and_follows_one_person(tmp_path):
         assert kp["frames"][f]["left_knee"] == [100 + 10 * (f - 1) + 11.0, 250.0, 0.9]
 
 
+def test_openpose_person_leaving_is_said_by_frame(tmp_path):
+    """The walker (x=100, the more confident at frame 1) leaves after frame 2 (frames 3-4: only the
+    bystander at x=600, frame 5: nobody): those
+    frames are empty, why is kept ("unfound"), and gap_message names them in one line."""
+    frames = [[body25(600, conf=0.6), body25(100)], [body25(600), body25(110)], [body25(600)], [body25(600)], []]
+    write_openpose(str(tmp_path / "op"), frames)
+    kp = K.import_openpose(str(tmp_path / "op"))
+    assert [f for f, js in sorted(kp["frames"].items()) if js] == [1, 2]
+    assert kp["unfound"] == {3: "other_person", 4: "other_person", 5: "nobody"}
+    assert K.gap_message(kp, "clip.mp4") == ("clip.mp4: nobody found in frame 5; someone else in the person's box "
+                                             "in frames 3–4 (not followed); those frames have no joints, 1–2 kept")
+    # the reasons survive the file: written and read back
+    K.write_atomic(str(tmp_path / "kp.json"), kp)
+    assert K.read_keypoints(str(tmp_path / "kp.json"))["unfound"] == kp["unfound"]
+
+
+def test_unfound_must_name_an_empty_looked_at_frame(tmp_path):
+    base = {"reenact_keypoints": 1, "frames": {"1": {"neck": [1.0, 2.0, 0.9]}, "2": {}}}
+    K.validate_keypoints("kp.json", dict(base, unfound={"2": "nobody"}))
+    with pytest.raises(K.KeypointError, match=r"^kp.json: unfound: frame 1: not a looked-at frame without joints"):
+        K.validate_keypoints("kp.json", dict(base, unfound={"1": "nobody"}))
+    with pytest.raises(K.KeypointError, match=r"^kp.json: unfound: frame 2: unknown reason 'gone'"):
+        K.validate_keypoints("kp.json", dict(base, unfound={"2": "gone"}))
+
+
 def test_openpose_coco18_and_roi_choice(tmp_path):
     # COCO-18 order: Nose Neck RSho RElb RWr LSho LElb LWr RHip RKnee RAnk LHip LKnee LAnk REye LEye REar LEar
     def coco18(x0):

@@ -24,10 +24,10 @@ KP.json (version 1)
       "unfound": {"2": "nobody", "9": "other_person"}    # optional: why a looked-at frame is empty
     }
 
-"unfound" (written by the project's detector; imports leave it out): "nobody" = no person found
-(out of the frame, hidden, too small), "other_person" = a person was found in the followed box
-but they are someone else (detector/worker.py: continuity and appearance), so the frame was
-left empty rather than follow them. An empty frame without an entry reads as "nobody".
+"unfound": "nobody" = no person found (out of the frame, hidden, too small), "other_person" = a
+person was found but they are someone else (the project's detector: far from the followed box
+or unlike the person in appearance, detector/worker.py; the importers: people in the frame, none
+near the followed one), so the frame was left empty rather than follow them. An empty frame without an entry reads as "nobody".
 gap_message() turns the empty frames into the one line users see.
 
 Frames are numbered as in the shot format (core/shot.py) and Blender: frame 1 is the video's
@@ -396,9 +396,10 @@ def _centre_size(joints):
     return xy.mean(axis=0), size
 
 
-def _follow_person(candidates_by_frame, roi=None):
+def _follow_person(candidates_by_frame, roi=None, unfound=None):
     """{frame: [joints dict per person]} -> {frame: joints of the followed person} (see the
-    module docstring for the rule)."""
+    module docstring for the rule). unfound (a dict), if given, gets each empty frame's reason:
+    "other_person" where people were there but not the one followed, else "nobody"."""
     out, prev = {}, None
     for f in sorted(candidates_by_frame):
         people = [p for p in candidates_by_frame[f] if p]
@@ -419,6 +420,8 @@ def _follow_person(candidates_by_frame, roi=None):
         out[f] = pick or {}
         if pick:
             prev = _centre_size(pick)
+        elif unfound is not None:
+            unfound[f] = "other_person" if people else "nobody"
     return out
 
 
@@ -468,10 +471,11 @@ def import_openpose(folder, roi=None, video=None, resolution=None):
             pts[:, 2] = np.clip(pts[:, 2], 0.0, 1.0)
             people.append(map_points(pts, OPENPOSE_BODY25_MAP if this == "BODY_25" else OPENPOSE_COCO18_MAP))
         candidates[f] = people
-    frames = _follow_person(candidates, roi)
+    unfound = {}
+    frames = _follow_person(candidates, roi, unfound)
     return validate_keypoints(folder, make_keypoints(
         video, resolution, frames, {"name": f"openpose-{(model or 'BODY_25').lower()}", "version": "import"},
-        {"source": os.path.abspath(folder), "roi": list(roi) if roi else None}))
+        {"source": os.path.abspath(folder), "roi": list(roi) if roi else None}, unfound=unfound))
 
 
 def import_coco(path, first_image_id=0, roi=None, video=None, resolution=None):
@@ -505,11 +509,12 @@ def import_coco(path, first_image_id=0, roi=None, video=None, resolution=None):
         candidates.setdefault(f, []).append(map_points(pts, COCO17_MAP))
     if not candidates:
         _fail(path, "", "no person detections")
-    frames = _follow_person(candidates, roi)
+    unfound = {}
+    frames = _follow_person(candidates, roi, unfound)
     return validate_keypoints(path, make_keypoints(
         video, resolution, frames, {"name": "coco-17", "version": "import"},
         {"source": os.path.abspath(path), "first_image_id": first_image_id,
-         "roi": list(roi) if roi else None}))
+         "roi": list(roi) if roi else None}, unfound=unfound))
 
 
 # ------------------------------------------------------------------------------------------
