@@ -1,5 +1,6 @@
 """Shared by the GUI tests (gui_*.py, under Xvfb): make the Reenact tab the sidebar's active one,
-record which Reenact panels were really drawn, measure the screenshot's sidebar, end the run."""
+record which Reenact panels were really drawn, measure the screenshot's sidebar, end the run,
+relaunch Blender with event simulation."""
 import os
 import sys
 
@@ -126,3 +127,29 @@ def start(module, cases, state, setup, then, first_interval):
         state["error"] = repr(exc)
     bpy.app.timers.register(then, first_interval=first_interval)
 
+
+
+def pick_reenact_tab(window, area):
+    """Blender opens a sidebar on its first tab and Python cannot choose one: as an artist
+    would, Ctrl+Shift+Tab over the area's sidebar steps back from the first tab to the last, ours."""
+    import os
+
+    ui = next(r for r in area.regions if r.type == 'UI')
+    x, y = ui.x + ui.width // 2, ui.y + ui.height // 2
+    window.event_simulate(type='MOUSEMOVE', value='NOTHING', x=x, y=y)
+    key = os.environ.get("REENACT_GUI_KEY", 'TAB')
+    window.event_simulate(type=key, value='PRESS', x=x, y=y, ctrl=True, shift=True)
+    window.event_simulate(type=key, value='RELEASE', x=x, y=y, ctrl=True, shift=True)
+
+
+def relaunch_with_event_simulation(path):
+    """Window.event_simulate needs Blender started with --enable-event-simulate; the test
+    runner starts plain Blender, so run the test file `path` again in one that has it and pass
+    its exit code (and result file, through the environment) on."""
+    import subprocess
+
+    cmd = [bpy.app.binary_path, "--enable-event-simulate", "--factory-startup", "--addons", "reenact",
+           "--python-exit-code", "1", "--python", os.path.abspath(path)]
+    rc = subprocess.call(cmd)
+    sys.stdout.flush()
+    os._exit(rc)

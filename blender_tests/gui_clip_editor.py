@@ -82,24 +82,11 @@ def _arrange_areas():
     STATE["view_area"] = other
 
 
-def _pick_reenact_tab():
-    """Blender opens a sidebar on its first tab and Python cannot choose one: as an artist
-    would, Ctrl+Shift+Tab over the sidebar steps back from the first tab to the last, ours."""
-    window = bpy.context.window_manager.windows[0]
-    area = STATE["clip_area"]
-    ui = next(r for r in area.regions if r.type == 'UI')
-    x, y = ui.x + ui.width // 2, ui.y + ui.height // 2
-    window.event_simulate(type='MOUSEMOVE', value='NOTHING', x=x, y=y)
-    key = os.environ.get("REENACT_GUI_KEY", 'TAB')
-    window.event_simulate(type=key, value='PRESS', x=x, y=y, ctrl=True, shift=True)
-    window.event_simulate(type=key, value='RELEASE', x=x, y=y, ctrl=True, shift=True)
-
-
 def _restore_panels():
     if os.environ.get("REENACT_GUI_DEBUG"):
         bpy.ops.screen.screenshot(filepath=os.path.join(_harness.OUT, "gui_debug_before.png"))
     try:
-        _pick_reenact_tab()
+        _gui.pick_reenact_tab(bpy.context.window_manager.windows[0], STATE["clip_area"])
     except Exception as exc:  # noqa: BLE001
         STATE["error"] = f"tab: {exc!r}"
     window = bpy.context.window_manager.windows[0]
@@ -240,21 +227,8 @@ class ClipEditorScreenshot(unittest.TestCase):
         _gui.assert_sidebar_drawn(self, STATE, SHOT, CLIP_PANELS)
 
 
-def _relaunch_with_event_simulation():
-    """Window.event_simulate needs Blender started with --enable-event-simulate; the test
-    runner starts plain Blender, so run this file again in one that has it and pass its exit
-    code (and result file, through the environment) on."""
-    import subprocess
-
-    cmd = [bpy.app.binary_path, "--enable-event-simulate", "--factory-startup", "--addons", "reenact",
-           "--python-exit-code", "1", "--python", os.path.abspath(__file__)]
-    rc = subprocess.call(cmd)
-    sys.stdout.flush()
-    os._exit(rc)
-
-
 if __name__ == "__main__":
     if not bpy.app.use_event_simulate:
-        _relaunch_with_event_simulation()
+        _gui.relaunch_with_event_simulation(__file__)
 
     _gui.start(MODULE, {"ClipEditorScreenshot": ClipEditorScreenshot}, STATE, _setup, _arrange, 0.5)

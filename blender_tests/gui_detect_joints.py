@@ -87,13 +87,7 @@ def _start():
     window = bpy.context.window_manager.windows[0]
     area = STATE.get("clip_area")
     try:
-        # the Reenact tab, as an artist picks it: Ctrl+Shift+Tab over the sidebar (gui_clip_editor)
-        ui = next(r for r in area.regions if r.type == 'UI')
-        x, y = ui.x + ui.width // 2, ui.y + ui.height // 2
-        window.event_simulate(type='MOUSEMOVE', value='NOTHING', x=x, y=y)
-        key = os.environ.get("REENACT_GUI_KEY", 'TAB')
-        window.event_simulate(type=key, value='PRESS', x=x, y=y, ctrl=True, shift=True)
-        window.event_simulate(type=key, value='RELEASE', x=x, y=y, ctrl=True, shift=True)
+        _gui.pick_reenact_tab(window, area)
         region = next(r for r in area.regions if r.type == 'WINDOW')
         with bpy.context.temp_override(window=window, area=area, region=region):
             STATE["invoke"] = bpy.ops.reenact.detect_joints('INVOKE_DEFAULT')
@@ -169,16 +163,6 @@ class DetectJointsModal(unittest.TestCase):
         self.assertFalse([n for n in STATE["cache_files"] if n.endswith(".json")], STATE["cache_files"])
 
 
-def _relaunch_with_event_simulation():
-    """Window.event_simulate needs Blender started with --enable-event-simulate (see
-    gui_clip_editor.py): run this file again in one that has it and pass its exit code on."""
-    cmd = [bpy.app.binary_path, "--enable-event-simulate", "--factory-startup", "--addons", "reenact",
-           "--python-exit-code", "1", "--python", os.path.abspath(__file__)]
-    rc = subprocess.call(cmd)
-    sys.stdout.flush()
-    os._exit(rc)
-
-
 if __name__ == "__main__":
     if VIDEO is None or not os.path.isfile(DETECT_PY):
         # nothing to run: report the skip through the harness like any test file
@@ -190,5 +174,5 @@ if __name__ == "__main__":
         _harness.run()
         sys.exit(0)
     if not bpy.app.use_event_simulate:
-        _relaunch_with_event_simulation()
+        _gui.relaunch_with_event_simulation(__file__)
     _gui.start(MODULE, {"DetectJointsModal": DetectJointsModal}, STATE, _setup, _arrange, 0.5)
