@@ -206,6 +206,12 @@ class DetectBadFootage(unittest.TestCase):
         self.assertEqual([m.frame for m in tracks["neck"].markers if m.frame > last], [30])
         self.assertEqual(tuple(round(v, 6) for v in tracks["neck"].markers.find_frame(30).co), (0.25, 0.5))
         self.assertEqual([m.frame for m in tracks["box_a"].markers], [1])
+        # Track Actor's keypoints from the tracks keep the frames without him, and why: the
+        # tracker says them as Detect Joints did
+        from reenact.core import keypoints as K
+        kp = clip_tracks.shot_keypoints(clip, [t.name for t in tracks])
+        self.assertEqual(sorted(kp["frames"]), list(range(1, 37)))
+        self.assertEqual(lines[0], f"reenact: warning: {K.gap_message(kp, 'right.avi', then='no markers written there')}")
 
 
 if __name__ == "__main__":

@@ -47,7 +47,8 @@ def write_tracks(clip, data, threshold=0.5, joints=K.PROJECT_JOINTS):
         data = dict(data, resolution=[w, h])
     old = detections(clip)
     stored = {"threshold": float(threshold), "detector": data.get("detector") or {},
-              "settings": data.get("settings") or {}, "tracks": old.get("tracks", {})}
+              "settings": data.get("settings") or {}, "tracks": old.get("tracks", {}),
+              "unfound": {str(f): r for f, r in (data.get("unfound") or {}).items()}}
     tracks = clip.tracking.tracks
     written = muted = 0
     per_joint = K.joint_tracks(data, threshold, joints)
@@ -98,10 +99,19 @@ def shot_keypoints(clip, landmark_names):
             frames.setdefault(vf, {})[name] = [marker.co[0] * w, (1.0 - marker.co[1]) * h, max(c, thr)]
     if not frames:
         return None
+    # the frames the last detection looked at and left without the person stay in, empty (with
+    # why), so the tracker says which frames have no detection
+    looked = (stored.get("settings") or {}).get("range")
+    unfound = {}
+    if looked:
+        for vf in range(int(looked[0]), int(looked[1]) + 1):
+            if vf not in frames:
+                frames[vf] = {}
+                unfound[vf] = (stored.get("unfound") or {}).get(str(vf), "nobody")
     return K.validate_keypoints(f"clip '{clip.name}'", K.make_keypoints(
         None, (w, h), frames, stored.get("detector") or {"name": "tracks"},
         dict(stored.get("settings") or {}, threshold=thr), fps=clip.fps or None,
-        frame_count=clip.frame_duration))
+        frame_count=clip.frame_duration, unfound=unfound))
 
 
 def roi_from_selected(clip, video_frame, pad=0.2):

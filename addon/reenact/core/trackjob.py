@@ -409,7 +409,8 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         raise ValueError(f"no keyframe inside frames {first}-{last} (keyframes at "
                          f"{', '.join(str(k['frame']) for k in keyframes)}): align one first")
     if kp:
-        last, gap_notes = detection_gaps(kp, clip_label(shot), first, last, [k["frame"] for k in inside])
+        held = [k["frame"] for k in inside] + [m["frame"] for m in shot["markers"]]  # the artist's
+        last, gap_notes = detection_gaps(kp, clip_label(shot), first, last, held)
         notes += gap_notes
     cam = shot["camera"]
     # the tracker sees the crop's pixels; joints_2d are projected in the video's (the shot's)
@@ -523,8 +524,8 @@ def first_alignable_frame(keypoints, landmarks, first, last, min_conf, label):
 
 def detection_gaps(keypoints, label, first, last, key_frames):
     """Frames of [first, last] the detector looked at and found nobody (or someone else) in:
-    (the last frame worth tracking, [one line each]). Past the last keyframe and the last
-    detection there is nothing to hold the model to the person (they left the frame, or the
+    (the last frame worth tracking, [one line each]). key_frames: the frames the artist holds
+    (keyframes, markers). Past the last of those and the last detection there is nothing to hold the model to the person (they left the frame, or the
     detector stopped following): those frames are left unsolved and said so; gaps before are
     tracked from the image and the keyframes, and said so."""
     looked = {int(f): js for f, js in keypoints["frames"].items() if first <= int(f) <= last}
