@@ -71,6 +71,10 @@ def add_synthetic_arguments(p):
     p.add_argument("--sweep-keyframes", default=None,
                    help="K1,K2,...: one run per keyframe spacing on the same film, a row each in --json "
                         "(e.g. 15,22,30,37,45,60)")
+    p.add_argument("--sweep-settings", metavar="JSON_LIST",
+                   help='tuning: a JSON list of tracker settings objects, one full-mode run each on the same '
+                        'film (over --settings), a row each in --json, e.g. \'[{"depth_prior_weight": 0}, '
+                        '{"depth_prior_weight": 1}]\'')
     p.add_argument("--sweep-camera", action="store_true",
                    help="one run per camera cell (--sweep-distances x --sweep-azimuths, elevation "
                         "from --camera), a row each in --json")
@@ -826,8 +830,9 @@ def score_modes(J, cam, est, est_cams, G, keyframes, names):
     return results, per_frame
 
 
-def bench_once(args, motion, camera, every, N, verbose=True):
-    """One film tracked and scored under args.conditions. Returns (the result dict, plot data)."""
+def bench_once(args, motion, camera, every, N, verbose=True, settings=None, modes=("full", "paper")):
+    """One film tracked and scored under args.conditions (the tracker in `modes`, with `settings`,
+    default --settings). Returns (the result dict, plot data)."""
     from reenact.core import skeleton_map as SM
     t_start = time.time()
     W, H = _parse_resolution(args.resolution)
@@ -854,7 +859,7 @@ def bench_once(args, motion, camera, every, N, verbose=True):
         raise ReenactError(f"{clip}: decoded {n_dec} frames, expected {n}")
     keyframes = keyframe_list(n, every)
     names = list(SM.SCORED_JOINTS)
-    settings = tracker_settings(args)
+    settings = tracker_settings(args) if settings is None else settings
     floor_z = floor_height(motion)
     K = motion["rotations"].shape[1]
     extra = {}
@@ -882,7 +887,7 @@ def bench_once(args, motion, camera, every, N, verbose=True):
     est = {"interp": joints_of(Ri, Ti)}
     track_info = {}
     if N is not None and not args.no_tracker:
-        for mode in ("full", "paper"):
+        for mode in modes:
             R, T, secs, info = track_poses(N, mode, clip, model, est_cam, keys, n, settings)
             est[mode] = joints_of(R, T)
             track_info[mode] = info
@@ -1049,6 +1054,9 @@ def run_synthetic(args):
         raise ReenactError(f"--sweep-distances {args.sweep_distances!r}: distances must exceed 0.5 m")
     motion = prepare_motion(args.bvh, args.mapping, args.fps, frames)
     json_out = os.path.abspath(args.json_out)
+    sweep_s = _parse_settings_list(args.sweep_settings, settings, N) if args.sweep_settings else None
+    if sweep_s:
+        return run_settings_sweep(args, motion, (az, el, dist), every, N, settings, sweep_s, json_out)
     if sweep_k or args.sweep_camera:
         rows = []
         base = dict(bvh=os.path.abspath(args.bvh), conditions=args.conditions,
@@ -1078,6 +1086,44 @@ def run_synthetic(args):
     print_table(out)
     if args.plot:
         write_plot(args.plot, out, pd, args)
+    return 0
+
+
+def _parse_settings_list(text, base, N):
+    """--sweep-settings as a list of full settings dicts (each over --settings); one-line errors."""
+    try:
+        cells = json.loads(text)
+    except ValueError as exc:
+        raise ReenactError(f"--sweep-settings: not JSON ({exc})") from None
+    if not isinstance(cells, list) or not cells or not all(isinstance(c, dict) for c in cells):
+        raise ReenactError("--sweep-settings: expected a non-empty JSON list of objects")
+    known = set(N.default_track_settings()) if N is not None else None
+    out = []
+    for c in cells:
+        if known is not None and set(c) - known:
+            raise ReenactError(f"--sweep-settings: unknown tracker setting {sorted(set(c) - known)[0]!r}")
+        out.append(dict(base, **c))
+    return out
+
+
+def run_settings_sweep(args, motion, camera, every, N, base, cells, json_out):
+    """Tuning: one film, the full tracker once per settings cell (paper mode skipped), a row each."""
+    if N is None or args.no_tracker:
+        raise ReenactError("--sweep-settings needs the tracker (./reenact build; no --no-tracker)")
+    rows = []
+    head = dict(bvh=os.path.abspath(args.bvh), conditions=args.conditions,
+                frame_range=[motion["start"], motion["stop"]], fps=motion["fps"], keyframe_every=every,
+                base_settings=base)
+    for i, c in enumerate(cells):
+        out, _ = bench_once(args, motion, camera, every, N, verbose=i == 0, settings=c, modes=("full",))
+        row = sweep_row(out, settings=c)
+        row["tracker_warnings"] = out["tracker"]["full"]["warnings"]
+        rows.append(row)
+        print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()
+                          if k.startswith("ratio") or k == "settings" or k.endswith("unsolved_frames")}))
+        _write_json(json_out, dict(head, rows=rows, complete=False))  # a partial sweep survives
+    _write_json(json_out, dict(head, rows=rows, complete=True, backdrop=out["backdrop"],
+                               motion_blur_shutter_frames=out["motion_blur_shutter_frames"]))
     return 0
 
 
