@@ -137,3 +137,16 @@ def test_make_tables_writes_only_between_the_markers(tmp_path):
     assert "Artist conditions" in text and "2.00 / 4.00 / 9.00" in text
     assert "0.25, 0.50" in text and "1.25, 0.83" in text      # ratios to interpolation
     assert "full: diverged, 7 held" in text
+
+
+def test_sweep_settings_are_objects_over_the_base_and_checked_by_name():
+    from reenact import native
+    N = native.require()
+    cells = BS._parse_settings_list('[{"depth_prior_weight": 0}, {"depth_prior_weight": 1}]',
+                                    {"interval_start": "auto"}, N)
+    assert cells == [{"interval_start": "auto", "depth_prior_weight": 0},
+                     {"interval_start": "auto", "depth_prior_weight": 1}]
+    for bad, msg in (("[", "not JSON"), ("{}", "list of objects"), ("[]", "list of objects"),
+                     ('[{"depth_prior_wieght": 1}]', "unknown tracker setting 'depth_prior_wieght'")):
+        with pytest.raises(BS.ReenactError, match=msg):
+            BS._parse_settings_list(bad, {}, N)
