@@ -314,7 +314,14 @@ def test_shot_settings_reach_the_native_tracker():
                              "settings": {"interval_start": "INTERPOLATE", "tracker": {"smoothness": 0.05}}})
     s = trackjob.native_settings(spec["settings"])
     assert s["interval_start"] == "interpolate" and s["smoothness"] == 0.05
-    assert N.default_track_settings()["interval_start"] == "track"
+    # No start given: the native tracker's own default, the one place it is set.
+    spec_default = shotfmt.validate({"camera": {"focal_px": 170.0, "cam_from_world": np.eye(4).tolist()},
+                                     "keyframes": [{"frame": 1, "root_translation": [0, 0, 1], "rotations": {}}]})
+    assert spec_default["settings"]["interval_start"] == "DEFAULT"
+    assert (trackjob.native_settings(spec_default["settings"])["interval_start"]
+            == N.default_track_settings()["interval_start"])
+    spec_default["settings"]["interval_start"] = "TRACK"
+    assert trackjob.native_settings(spec_default["settings"])["interval_start"] == "track"
     spec["settings"]["tracker"] = {"smoothnes": 1.0}
     with pytest.raises(ValueError, match="unknown tracker setting 'smoothnes'"):
         trackjob.native_settings(spec["settings"])

@@ -65,12 +65,13 @@ class REENACT_PG_actor(bpy.types.PropertyGroup):
                                          "(the median of 60 frames over the clip): for a fixed camera and an actor "
                                          "whose clothes follow the body; not for a long coat or a moving camera")
     interval_start: EnumProperty(name="Start Intervals", items=[
+        ('DEFAULT', "Default", "The tracker's own choice (its settings' interval_start)"),
         ('TRACK', "Track", "Each keyframe interval starts from frame-to-frame tracking from both of its keyframes"),
         ('INTERPOLATE', "Interpolate", "Each keyframe interval starts from the keyframes' interpolation: for low "
          "frame rates or small actors, where limbs move farther than their width from frame to frame"),
         ('AUTO', "Both", "Solve each interval from both starts and keep the one the images agree with better "
          "(twice the tracking time)")],
-        default='TRACK')
+        default='DEFAULT')
     on_cancel: EnumProperty(name="On Cancel", items=[
         ('DISCARD', "Keep Nothing", "Esc leaves the armature's animation as it was"),
         ('KEEP', "Keep Frames Done", "Esc keeps the frames tracked so far")], default='DISCARD')

@@ -49,8 +49,10 @@ translation in world. Pixels: x right, y down, origin at the image's top-left co
          "plane": {"point": [...], "normal": [...]}}
       ],
       "settings": {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
-                   "interval_start": "TRACK",  # or "INTERPOLATE": start each keyframe interval
-                                               # from the keyframes' interpolation (low frame rates)
+                   "interval_start": "DEFAULT",  # the tracker's own (its settings table, the one
+                                                 # place); or "TRACK", "INTERPOLATE" (start each
+                                                 # interval from the keyframes' interpolation),
+                                                 # "AUTO" (both, the better kept per interval)
                    "silhouette": false,        # true (a static camera): the outline term against
                                                # the clean plate's foreground
                    "tracker": {"smoothness": 0.02}}   # optional: native tracker settings as they
@@ -71,9 +73,9 @@ import numpy as np
 FORMAT_VERSION = 1
 CONSTRAINT_TYPES = constraint_kinds.NAMES  # the registry's kinds (core/constraint_kinds.py)
 TRACKER_MODES = ("FULL", "PAPER")
-INTERVAL_STARTS = ("TRACK", "INTERPOLATE", "AUTO")
+INTERVAL_STARTS = ("DEFAULT", "TRACK", "INTERPOLATE", "AUTO")  # DEFAULT: the native tracker's
 DEFAULT_SETTINGS = {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
-                    "interval_start": "TRACK", "silhouette": False}
+                    "interval_start": "DEFAULT", "silhouette": False}
 
 
 class ShotError(ReenactError):

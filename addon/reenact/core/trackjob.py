@@ -297,7 +297,8 @@ def native_settings(settings):
     s["pyramid_levels"] = int(settings["pyramid_levels"])
     s["iterations"] = int(settings["iterations"])
     s["points_per_pixel"] = float(settings["points_per_pixel"])
-    s["interval_start"] = settings.get("interval_start", "TRACK").lower()
+    if settings.get("interval_start", "DEFAULT") != "DEFAULT":  # else the tracker's own default
+        s["interval_start"] = settings["interval_start"].lower()
     # (settings["silhouette"] is not a native setting: it opens the foreground clip, see track())
     unknown = sorted(set(settings.get("tracker", {})) - set(s))
     if unknown:
