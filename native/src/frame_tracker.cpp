@@ -40,7 +40,7 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
                                      const Camera& cam_dst, const Pose& pose_src, int frame_src, int frame_dst,
                                      const Pose* prev, const std::vector<SceneConstraint>& cons,
                                      const std::vector<JointTrack2D>& tracks,
-                                     const std::vector<JointTrack2D>* detections) {
+                                     const std::vector<JointTrack2D>* detections, const VecX* velocity_guess) {
   const int nv = model_.nv;
   const int dir = frame_dst > frame_src ? 1 : -1;
   forward_kinematics(model_, data_src_, pose_src);
@@ -49,6 +49,8 @@ FrameEstimate FrameTracker::estimate(const FramePyramid& src, const FramePyramid
   if (prev) {
     v_pred = s_.velocity_decay * difference(model_, *prev, pose_src);
     forward_kinematics(model_, data_prev_, *prev);
+  } else if (velocity_guess && velocity_guess->size() == nv && velocity_guess->allFinite()) {
+    v_pred = *velocity_guess;
   }
   Pose cur = integrate(model_, pose_src, v_pred);
   clamp_to_limits(model_, cur);

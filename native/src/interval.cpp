@@ -735,12 +735,13 @@ void start_level(const Interval& iv, LevelTerms& lv, int L) {
 // false when the interval ends here (cancelled, a frame that cannot be read): fwd is the result.
 bool run_starting_passes(const Interval& iv, const Pose* before_a, const ProgressFn& poll, Stretch& fwd, Stretch& bwd,
                          std::string& warning) {
-  fwd = track_sequence(iv.in, iv.s, iv.tracker, iv.a, iv.b, iv.Ka, before_a, poll);
+  const VecX v = keyframe_velocity(iv.model(), iv.Ka, iv.Kb, iv.a, iv.b);
+  fwd = track_sequence(iv.in, iv.s, iv.tracker, iv.a, iv.b, iv.Ka, before_a, poll, &v);
   if (fwd.cancelled || fwd.read_error) return false;
   const double last_r = fwd.residual.back();
   // Backward tracking polls too (cancel stays responsive); it reports the frame reached so far.
   ProgressFn poll_back = [&](int, double) { return poll ? poll(iv.b, last_r) : true; };
-  bwd = track_sequence(iv.in, iv.s, iv.tracker, iv.b, iv.a, iv.Kb, nullptr, poll_back);
+  bwd = track_sequence(iv.in, iv.s, iv.tracker, iv.b, iv.a, iv.Kb, nullptr, poll_back, &v);
   if (bwd.cancelled) {
     fwd.cancelled = true;
     return false;
@@ -867,7 +868,8 @@ bool breaks_in_own_frames(const Interval& iv, const Iterate& q, const Pose* befo
   const double med = std::max(0.01, own[own.size() / 2]);
   for (int i = 1; i < iv.M; ++i)
     if (q.resid[i] > 0.08 && q.resid[i] > iv.s.divergence_factor * med) {
-      out = i > 1 ? track_sequence(iv.in, iv.s, iv.tracker, iv.a, iv.a + i - 1, iv.Ka, before_a, poll)
+      const VecX v = keyframe_velocity(iv.model(), iv.Ka, iv.Kb, iv.a, iv.b);
+      out = i > 1 ? track_sequence(iv.in, iv.s, iv.tracker, iv.a, iv.a + i - 1, iv.Ka, before_a, poll, &v)
                   : keyframe_stretch(iv.a, iv.Ka);
       if (out.cancelled || out.failed_frame >= 0) return true;
       out.failed_frame = iv.a + i;
@@ -992,7 +994,8 @@ Stretch solve_interval_paper(const TrackInput& in, const TrackSettings& given, F
   const TrackSettings s = with_keyframe_step_limit(given, Ka, Kb, a, b);
   const Model& model = *in.model;
   const int nv = model.nv;
-  Stretch fwd = track_sequence(in, s, tracker, a, b, Ka, before_a, poll);
+  const VecX v = keyframe_velocity(model, Ka, Kb, a, b);
+  Stretch fwd = track_sequence(in, s, tracker, a, b, Ka, before_a, poll, &v);
   if (fwd.cancelled || fwd.failed_frame >= 0) return fwd;
   const int n = int(fwd.poses.size()) - 1;  // velocities q_i, i = 1..n
   if (n < 1) return fwd;

@@ -80,8 +80,17 @@ std::string divergence(const Model& model, const TrackSettings& s, const std::ve
 
 }  // namespace
 
+VecX keyframe_velocity(const Model& model, const Pose& Ka, const Pose& Kb, int a, int b) {
+  VecX v = VecX::Zero(model.nv);
+  if (a == b) return v;
+  for (const Segment& seg : model.segments)
+    if (seg.joint == JointType::Root)
+      v.segment<3>(seg.idx_v) = (Kb.root_translation - Ka.root_translation) / double(b - a);
+  return v;
+}
+
 Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int from, int to,
-                       const Pose& pose_from, const Pose* before, const ProgressFn& poll) {
+                       const Pose& pose_from, const Pose* before, const ProgressFn& poll, const VecX* velocity) {
   const Model& model = *in.model;
   const std::vector<double> reach = segment_reach(model);
   Clip& clip = *in.clip;
@@ -96,6 +105,8 @@ Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracke
   Pose prev_pose;
   bool have_prev = before != nullptr;
   if (have_prev) prev_pose = *before;
+  VecX step;  // the first frame's guess, in this pass's direction
+  if (velocity) step = double(to >= from ? 1 : -1) * *velocity;
   for (int f = from; f != to; f += dir) {
     const int g = f + dir;
     FrameEstimate est;
@@ -104,7 +115,7 @@ Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracke
       auto dst = clip.frame(g);
       est = tracker.estimate(*src, *dst, in.camera(f), in.camera(g), poses.back(), f, g,
                              have_prev ? &prev_pose : nullptr, in.scene_constraints, in.joint_tracks,
-                             &in.detections);
+                             &in.detections, velocity && !have_prev ? &step : nullptr);
     } catch (const std::exception& e) {
       st.failed_frame = g;
       st.error = e.what();

@@ -178,11 +178,15 @@ TEST(divergence, fast_root_motion_the_keyframes_imply_is_not_divergence) {
   TrackSettings s;
   const TrackResult r = track(c.input(clip), s);
   ASSERT_EQ(r.status, TrackStatus::Ok) << r.error;
-  // The root-step rule no longer fires. (The per-frame estimate of frame 1 still loses the body,
-  // 55 px away with no velocity to predict it: "the root turned too far"; the interval is then
-  // solved from the interpolation, which is what a warning may say.)
-  for (const std::string& w : r.warnings)
+  // Neither the root-step rule fires nor does either pass lose the body at its first frame: the
+  // passes start from the keyframes' implied velocity (without it frame 1 started 0.6 m behind,
+  // 55 px off, and "the root turned too far"). (The forward pass may still lose it later, at
+  // frame 4 where the legs cross; the joint solve has the last word there.)
+  for (const std::string& w : r.warnings) {
     EXPECT_EQ(w.find("root moved too far"), std::string::npos) << "warning: " << w;
+    EXPECT_EQ(w.find("at frame 1:"), std::string::npos) << "warning: " << w;
+    EXPECT_EQ(w.find("at frame " + std::to_string(c.F - 2) + ":"), std::string::npos) << "warning: " << w;
+  }
   for (int t = 0; t < c.F; ++t) EXPECT_TRUE(r.solved[t]) << t;
   double px = 0;
   for (int t = 1; t + 1 < c.F; ++t) px += landmark_px_error(c.m, c.cams[t], r.poses[t], c.truth[t]) / (c.F - 2);

@@ -27,11 +27,14 @@ class FrameTracker {
   // `prev` / `prev2`: poses at src - dir and src - 2 dir when known (velocity prior, scene
   // constraints on velocity/acceleration); `tracks`: 2D joint tracks (markers); `detections`: a
   // keypoint network's joints (detections.hpp; labels decided on the iterate before each level).
+  // `velocity_guess`: without `prev`, the step src -> dst to start from and damp toward (the
+  // keyframes' implied root velocity at an interval's first frame); ignored when `prev` is given.
   FrameEstimate estimate(const FramePyramid& src, const FramePyramid& dst, const Camera& cam_src,
                          const Camera& cam_dst, const Pose& pose_src, int frame_src, int frame_dst,
                          const Pose* prev, const std::vector<SceneConstraint>& cons,
                          const std::vector<JointTrack2D>& tracks,
-                         const std::vector<JointTrack2D>* detections = nullptr);
+                         const std::vector<JointTrack2D>* detections = nullptr,
+                         const VecX* velocity_guess = nullptr);
   PointSampler& sampler() { return sampler_; }
   // Cheaper passes (the full mode's starting tracks): stop at `finest_level`, `iterations` each.
   void set_pass(int finest_level, int iterations) { finest_ = finest_level, iters_ = iterations; }

@@ -35,7 +35,16 @@ Stretch keyframe_stretch(int frame, const Pose& pose);
 // between and `to` estimated. `before` is the pose at from - dir when known. `poll` is asked once
 // per frame (frame, residual) and cancels when it returns false. The stretch holds frames
 // between from and to inclusive, in time order, with `from` first when going forward.
+// `velocity` (per frame, forward in time; e.g. keyframe_velocity): where `before` is unknown, the
+// first frame starts from this step instead of standing still (a runner at 12 fps moves half a
+// metre a frame: a still start begins outside the basin).
 Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int from, int to,
-                       const Pose& pose_from, const Pose* before, const ProgressFn& poll);
+                       const Pose& pose_from, const Pose* before, const ProgressFn& poll,
+                       const VecX* velocity = nullptr);
+
+// The root's mean velocity per frame (world translation only; the rest zero) that keyframes Ka
+// at frame a and Kb at frame b imply. The joints' mean turn over a second says nothing of their
+// swing, so it is left out.
+VecX keyframe_velocity(const Model& model, const Pose& Ka, const Pose& Kb, int a, int b);
 
 }  // namespace reenact
