@@ -375,6 +375,7 @@ struct LevelTerms {
   double level_diag = -1;      // the photometric scale the other terms' weights use
   DetectionLabels det;         // the detections' labels per frame, decided as the level starts
   double det_unit = 0;         // ...and what one photometric point is worth there
+  std::vector<double> depth_w; // the depth prior's weight per frame (fixed per level; empty: not yet)
 
   explicit LevelTerms(int M) : pairs(M - 1), anchors_a(M), anchors_b(M), outline(M) {}
 };
@@ -630,48 +631,55 @@ void add_detection_terms(const Interval& iv, LevelTerms& lv, const Iterate& q, N
   }
 }
 
-// Depth prior: each body point (the landmarks, and the root) held near its place in the
-// keyframes' interpolation ALONG ITS CAMERA RAY only, e = d . (p(Q_t) - p(K_t)), d the unit ray
-// through p(K_t). The image cannot tell depth and the keyframes anchor it, so image-plane motion
-// stays free while depth changes the image does not explain cost: a point displaced
-// depth_prior_sigma along its ray costs like depth_prior_weight under the photometric scale; the
-// root's path counts as much as all the joints together (it is most of the 3D error).
-void add_depth_prior_terms(const Interval& iv, const Iterate& q, NormalEquations& eq) {
+// Depth prior: the root's place ALONG ITS CAMERA RAY held near the keyframes' interpolation,
+// e = d . (p_root(Q_t) - p_root(K_t)), d the unit ray through p_root(K_t), and only as much as
+// the image leaves that depth free. The root's path is most of the 3D error between keyframes
+// (the body drifts in depth as a whole), while the limbs' own motion along the rays is what the
+// interpolation misses: pulling every joint's depth (the first form) bent the limbs off the
+// image. Moving the root along its ray leaves the root's image still and only scales the figure,
+// so the image plane stays free. Weight per frame: w0 = depth_prior_weight * scale / sigma^2
+// (sigma = depth_prior_sigma), times w0 / (w0 + h), h the information the absolute image terms
+// (anchors, outline, joint tracks, detections; not the pairs, which tie a frame only to its
+// neighbours) hold about that depth with the rest of the pose free. Fixed per level.
+void add_depth_prior_terms(const Interval& iv, LevelTerms& lv, const Iterate& q, NormalEquations& eq,
+                           const std::vector<MatX>& H_pairs) {
   const Model& model = iv.model();
   const TrackSettings& s = iv.s;
   if (!(s.depth_prior_weight > 0) || iv.M <= 2) return;
   int root = 0;
   for (std::size_t k = 0; k < model.size(); ++k)
     if (model.segments[k].joint == JointType::Root) root = int(k);
-  struct BodyPoint {
-    int segment;
-    Vec3 p_segment;
-    double weight;
-  };
-  std::vector<BodyPoint> pts;
-  for (const Landmark& l : model.landmarks) pts.push_back({l.segment, l.p_segment, 1.0});
-  pts.push_back({root, Vec3::Zero(), double(std::max<std::size_t>(1, model.landmarks.size()))});
+  const int nv = model.nv, iv_root = model.segments[root].idx_v;
   const double w0 = s.depth_prior_weight * q.scale / (s.depth_prior_sigma * s.depth_prior_sigma);
+  const bool fix = lv.depth_w.empty();
+  if (fix) lv.depth_w.assign(iv.M, w0);
   Data dk(model);
-  MatX J3(3, model.nv);
+  MatX J3(3, nv);
   for (int i = 1; i + 1 < iv.M; ++i) {
     const int t = iv.a + i;
     forward_kinematics(model, dk, blend(model, iv.Ka, iv.Kb, double(i) / (iv.M - 1)));
     const Vec3 centre = iv.in.camera(t).cam_from_world.inverse() * Vec3::Zero();
-    for (const BodyPoint& bp : pts) {
-      const Vec3 pk = dk.world_from_segment[bp.segment] * bp.p_segment;
-      const Vec3 pw = q.data[i].world_from_segment[bp.segment] * bp.p_segment;
-      const Vec3 ray = pk - centre;
-      if (ray.norm() < 1e-6) continue;
-      const Vec3 d = ray.normalized();
-      const double e = d.dot(pw - pk), w = w0 * bp.weight;
-      eq.cost += 0.5 * w * e * e;
-      if (!q.with_rows) continue;
-      point_jacobian(model, q.data[i], bp.segment, pw, J3);
-      const Eigen::RowVectorXd row = d.transpose() * J3;
-      eq.B[0][i].noalias() += w * row.transpose() * row;
-      eq.g[i].noalias() -= w * e * row.transpose();
+    const Vec3 pk = dk.world_from_segment[root].translation();
+    const Vec3 pw = q.data[i].world_from_segment[root].translation();
+    const Vec3 ray = pk - centre;
+    if (ray.norm() < 1e-6) continue;
+    const Vec3 d = ray.normalized();
+    if (fix && !H_pairs.empty()) {
+      // marginal information along the root's depth: 1 / (v^T H^-1 v), v the root moved along d
+      MatX Ha = eq.B[0][i] - H_pairs[i];
+      Ha.diagonal().array() += 1e-6 * q.scale;
+      VecX v = VecX::Zero(nv);
+      v.segment<3>(iv_root) = d;
+      const double h = 1.0 / std::max(v.dot(Ha.ldlt().solve(v)), 1e-300);
+      lv.depth_w[i] = w0 * w0 / (w0 + std::max(h, 0.0));
     }
+    const double e = d.dot(pw - pk), w = lv.depth_w[i];
+    eq.cost += 0.5 * w * e * e;
+    if (!q.with_rows) continue;
+    point_jacobian(model, q.data[i], root, pw, J3);
+    const Eigen::RowVectorXd row = d.transpose() * J3;
+    eq.B[0][i].noalias() += w * row.transpose() * row;
+    eq.g[i].noalias() -= w * e * row.transpose();
   }
 }
 
@@ -693,14 +701,17 @@ bool accumulate_terms(const Interval& iv, LevelTerms& lv, Iterate& q, NormalEqua
   add_pair_terms(iv, lv, q, eq);
   for (int i = 1; i < iv.M && poll; ++i)
     if (!poll(iv.a + i, q.resid[i])) return false;
+  // what the pairs alone hold, for the depth prior's weights (taken once per level)
+  std::vector<MatX> H_pairs;
+  if (iv.s.depth_prior_weight > 0 && lv.depth_w.empty() && q.with_rows) H_pairs = eq.B[0];
   add_anchor_terms(iv, lv, q, eq);
   add_outline_terms(iv, lv, q, eq);
   q.scale = photometric_scale(iv, lv, q, eq);
-  add_smoothness_term(iv, q, eq);
-  add_scene_constraint_terms(iv, q, eq);
   add_joint_track_terms(iv, lv, q, eq);
   add_detection_terms(iv, lv, q, eq);
-  add_depth_prior_terms(iv, q, eq);
+  add_depth_prior_terms(iv, lv, q, eq, H_pairs);  // after the image terms: it reads their information
+  add_smoothness_term(iv, q, eq);
+  add_scene_constraint_terms(iv, q, eq);
   add_keyframe_terms(iv, q, eq);
   return true;
 }
@@ -716,6 +727,7 @@ void start_level(const Interval& iv, LevelTerms& lv, int L) {
   for (OutlineTerm& p : lv.outline) p.have = false;
   lv.outline_weight = -1;
   lv.level_diag = -1;
+  lv.depth_w.clear();
   lv.level = L;
   if (iv.s.anchor_weight > 0) {
     Data dk(model);

@@ -86,8 +86,8 @@ std::vector<SettingField> make_fields() {
                        "per point, fading with distance"));
   f.push_back(at_least("keyframe_weight", &S::keyframe_weight, 0, "0: keyframes hard (exact); > 0: weighted (x mean diag)"));
   f.push_back(at_least("depth_prior_weight", &S::depth_prior_weight, 0,
-                       "full mode: pull of each body point's depth (along its camera ray) and the root's "
-                       "toward the keyframes' interpolation, which the image cannot tell (x mean diag)"));
+                       "full mode: pull of the root's depth (along its camera ray) toward the keyframes' "
+                       "interpolation, as far as the image leaves that depth free (x mean diag)"));
   f.push_back(positive("depth_prior_sigma", &S::depth_prior_sigma,
                        "...a depth change of this many metres costs depth_prior_weight"));
   f.push_back(at_least("paper_lambda", &S::paper_lambda, 0,

@@ -49,7 +49,8 @@ struct TrackSettings {
   double smoothness = 2e-3;
   double anchor_weight = 0.5;
   double keyframe_weight = 0.0;
-  double depth_prior_weight = 0.0;  // off: at 1.0 it lost to the solve without it (depth_test.cpp)
+  // off: neutral on the tuning motions at 640x480 (bench/results/tuning_*.json; README, Holdout)
+  double depth_prior_weight = 0.0;
   double depth_prior_sigma = 0.05;
   // paper keyframe mode
   double paper_lambda = 1e3;
