@@ -950,12 +950,38 @@ Stretch fall_back_to_interpolation(const TrackInput& in, const TrackSettings& s,
   return alt;
 }
 
-// Auto start: both starts solved, the one whose frames agree better with the images kept.
+// Whether the solve from the interpolation beats the tracked one by the images
+// (interval_image_cost); a start that ended the interval early (footage that breaks) cannot be
+// compared: the other wins.
+bool interpolated_is_better(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
+                            const Stretch& tracked, const Stretch& interpolated) {
+  const int M = b - a + 1;
+  const bool t_ok = int(tracked.poses.size()) == M && tracked.failed_frame < 0;
+  const bool i_ok = int(interpolated.poses.size()) == M && interpolated.failed_frame < 0;
+  if (!t_ok || !i_ok) return i_ok;
+  const double ct = interval_image_cost(in, s, tracker.sampler(), a, tracked.poses);
+  const double ci = interval_image_cost(in, s, tracker.sampler(), a, interpolated.poses);
+  return ci < ct;
+}
+
+// Track start: a pass that diverged is evidence the tracked start is poor (a fast body lost
+// after a few frames drags the solve toward where it was lost), so such an interval is also
+// solved from the interpolation and the one the images agree with better is kept; an interval
+// whose passes held is solved once. Auto: both starts always.
 Stretch solve_interval_chosen(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
                               const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
-  if (s.interval_start == IntervalStart::Track)
-    return fall_back_to_interpolation(in, s, tracker, a, b, Ka, Kb, before_a, poll,
-                                      solve_interval_from(in, s, tracker, a, b, Ka, Kb, before_a, poll));
+  if (s.interval_start == IntervalStart::Track) {
+    Stretch tracked = solve_interval_from(in, s, tracker, a, b, Ka, Kb, before_a, poll);
+    if (tracked.failed_frame >= 0) return fall_back_to_interpolation(in, s, tracker, a, b, Ka, Kb, before_a, poll, tracked);
+    if (tracked.cancelled || tracked.warning.empty()) return tracked;
+    TrackSettings st = s;
+    st.interval_start = IntervalStart::Interpolate;
+    Stretch interpolated = solve_interval_from(in, st, tracker, a, b, Ka, Kb, before_a, poll);
+    if (interpolated.cancelled || !interpolated_is_better(in, s, tracker, a, b, tracked, interpolated)) return tracked;
+    interpolated.warning = tracked.warning + "; the solve from the keyframes' interpolation agreed better with the "
+                                            "images and was kept";
+    return interpolated;
+  }
   if (s.interval_start != IntervalStart::Auto)
     return solve_interval_from(in, s, tracker, a, b, Ka, Kb, before_a, poll);
   TrackSettings st = s;
@@ -965,14 +991,7 @@ Stretch solve_interval_chosen(const TrackInput& in, const TrackSettings& s, Fram
   st.interval_start = IntervalStart::Interpolate;
   Stretch interpolated = solve_interval_from(in, st, tracker, a, b, Ka, Kb, before_a, poll);
   if (interpolated.cancelled) return tracked;
-  // A start that ended the interval early (footage that breaks) cannot be compared: keep the other.
-  const int M = b - a + 1;
-  const bool t_ok = int(tracked.poses.size()) == M && tracked.failed_frame < 0;
-  const bool i_ok = int(interpolated.poses.size()) == M && interpolated.failed_frame < 0;
-  if (!t_ok || !i_ok) return t_ok ? tracked : interpolated;
-  const double ct = interval_image_cost(in, s, tracker.sampler(), a, tracked.poses);
-  const double ci = interval_image_cost(in, s, tracker.sampler(), a, interpolated.poses);
-  return ci < ct ? interpolated : tracked;
+  return interpolated_is_better(in, s, tracker, a, b, tracked, interpolated) ? interpolated : tracked;
 }
 
 // Divergence judged against what the keyframes imply: the root-step limit is raised to

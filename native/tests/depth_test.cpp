@@ -197,17 +197,25 @@ TEST(divergence, fast_root_motion_the_keyframes_imply_is_not_divergence) {
   // Neither the root-step rule fires nor does either pass lose the body at its first frame: the
   // passes start from the keyframes' implied velocity (without it frame 1 started 0.6 m behind,
   // 55 px off, and "the root turned too far"). (The forward pass may still lose it later, at
-  // frame 4 where the legs cross; the joint solve has the last word there.)
+  // frame 4 where the legs cross: that interval is then also solved from the interpolation, and
+  // the solve the images agree with better is kept; without that the half-lost forward pass
+  // drags the solve to 2.80 px, worse than the interpolation's 1.86.)
   for (const std::string& w : r.warnings) {
     EXPECT_EQ(w.find("root moved too far"), std::string::npos) << "warning: " << w;
     EXPECT_EQ(w.find("at frame 1:"), std::string::npos) << "warning: " << w;
     EXPECT_EQ(w.find("at frame " + std::to_string(c.F - 2) + ":"), std::string::npos) << "warning: " << w;
   }
   for (int t = 0; t < c.F; ++t) EXPECT_TRUE(r.solved[t]) << t;
-  double px = 0;
-  for (int t = 1; t + 1 < c.F; ++t) px += landmark_px_error(c.m, c.cams[t], r.poses[t], c.truth[t]) / (c.F - 2);
-  std::printf("fast root motion (0.6 m a frame): mean landmark error %.2f px\n", px);
+  double px = 0, px_interp = 0;
+  const std::vector<Pose> interp = interpolated(c.m, c.truth);
+  for (int t = 1; t + 1 < c.F; ++t) {
+    px += landmark_px_error(c.m, c.cams[t], r.poses[t], c.truth[t]) / (c.F - 2);
+    px_interp += landmark_px_error(c.m, c.cams[t], interp[t], c.truth[t]) / (c.F - 2);
+  }
+  std::printf("fast root motion (0.6 m a frame): mean landmark error %.2f px (interpolation %.2f px)\n", px,
+              px_interp);
   EXPECT_LT(px, 3.0);
+  EXPECT_LT(px, px_interp);
   // The fixed 0.5 m rule (factor 0) calls every such step divergence: the passes stop at frame 1
   // (the interval is then solved from the interpolation, and says so).
   s.keyframe_step_factor = 0;
