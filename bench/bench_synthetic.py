@@ -1113,7 +1113,7 @@ def run_settings_sweep(args, motion, camera, every, N, base, cells, json_out):
     rows = []
     head = dict(bvh=os.path.abspath(args.bvh), conditions=args.conditions,
                 frame_range=[motion["start"], motion["stop"]], fps=motion["fps"], keyframe_every=every,
-                base_settings=base)
+                resolution=list(_parse_resolution(args.resolution)), samples=args.samples, base_settings=base)
     for i, c in enumerate(cells):
         out, _ = bench_once(args, motion, camera, every, N, verbose=i == 0, settings=c, modes=("full",))
         row = sweep_row(out, settings=c)

@@ -107,14 +107,20 @@ def camera_table(items):
 
 def sweep_table(path, d):
     rows = d["rows"]
-    cell_keys = [k for k in ("distance_m", "azimuth_deg", "keyframe_every") if k in rows[0]]
+    cell_keys = [k for k in ("distance_m", "azimuth_deg", "keyframe_every", "settings") if k in rows[0]]
     head = cell_keys + ["full px med / mean", "interp px med / mean", "full mm world / pelvis",
                         "interp mm world / pelvis", "ratio px med, mean", "ratio mm world, pelvis", "diverged / held"]
+    film = ""
+    if "frame_range" in d:
+        film = f"; frames {d['frame_range'][0]}:{d['frame_range'][1]}, {d.get('fps', 0):g} fps"
+    if "resolution" in d:
+        film += f", {d['resolution'][0]}x{d['resolution'][1]}, {d.get('samples')} samples"
     out = [f"`{os.path.basename(path)}` ({os.path.basename(d.get('bvh', ''))}, {d.get('conditions', 'oracle')} "
-           f"conditions{'' if d.get('complete', True) else ', INCOMPLETE: stopped before every cell ran'}):", "",
+           f"conditions{film}{'' if d.get('complete', True) else ', INCOMPLETE: stopped before every cell ran'}):", "",
            "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [fmt(r[k], 1) if isinstance(r[k], float) else str(r[k]) for k in cell_keys]
+        cells = [fmt(r[k], 1) if isinstance(r[k], float) else
+                 (f"`{json.dumps(r[k])}`" if isinstance(r[k], dict) else str(r[k])) for k in cell_keys]
         cells += [" / ".join(fmt(r.get(f"{p}_px_{k}")) for k in ("median", "mean")) for p in ("tracker", "interp")]
         cells += [" / ".join(fmt(r.get(f"{p}_{k}"), 1) for k in ("mpjpe_mm", "mpjpe_pelvis_mm"))
                   for p in ("tracker", "interp")]
