@@ -6,6 +6,7 @@ namespace py = pybind11;
 void wrap_foundation(py::module_& m);
 void wrap_body(py::module_& m);
 void wrap_track(py::module_& m);
+void wrap_damage(py::module_& m);
 
 PYBIND11_MODULE(_native, m) {
   m.doc() = "reenact native core: robot model and tracker";
@@ -13,4 +14,5 @@ PYBIND11_MODULE(_native, m) {
   wrap_foundation(m);
   wrap_body(m);
   wrap_track(m);
+  wrap_damage(m);  // after wrap_track: it adds methods to Clip
 }

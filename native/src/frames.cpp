@@ -251,9 +251,10 @@ cv::Mat Clip::decode_grey(int index, bool normalize) {
     grey8 = src;
   const double range = grey8.depth() == CV_16U ? 65535.0 : (grey8.depth() == CV_8U ? 255.0 : 1.0);
   cv::Mat cropped = grey8(options_.crop);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(cropped, mean, stddev);
+  raw_stats_[index] = RawStats{mean[0] / range, stddev[0] / range};
   if (normalize) {
-    cv::Scalar mean, stddev;
-    cv::meanStdDev(cropped, mean, stddev);
     const double sd = std::max(stddev[0], 1e-6 * range);
     // grey = 0.45 + 0.2 (v - mean) / sd, in one conversion
     cropped.convertTo(grey_, CV_32F, 0.2 / sd, 0.45 - 0.2 * mean[0] / sd);
@@ -269,9 +270,41 @@ cv::Mat Clip::decode_grey(int index, bool normalize) {
   return grey_;
 }
 
-cv::Mat Clip::grey(int index) { return decode(index).clone(); }
+cv::Mat Clip::grey(int index) { return decode(video_frame(index)).clone(); }
+
+int Clip::video_frame(int index) const {
+  if (kept_.empty()) return index;
+  if (index < 0 || index >= int(kept_.size()))
+    throw std::out_of_range(path_ + ": frame " + std::to_string(index) + " is past the end (the clip keeps " +
+                            std::to_string(kept_.size()) + " frames)");
+  return kept_[std::size_t(index)];
+}
+
+void Clip::keep_frames(std::vector<int> video_frames) {
+  for (std::size_t k = 0; k < video_frames.size(); ++k) {
+    const int f = video_frames[k];
+    if (f < 0 || f >= frame_count_)
+      throw std::out_of_range(path_ + ": kept frame " + std::to_string(f) + " is outside the video (0.." +
+                              std::to_string(frame_count_ - 1) + ")");
+    if (k > 0 && f <= video_frames[k - 1])
+      throw std::invalid_argument(path_ + ": kept frames must increase (" + std::to_string(video_frames[k - 1]) +
+                                  " then " + std::to_string(f) + ")");
+  }
+  kept_ = std::move(video_frames);
+}
+
+Clip::RawStats Clip::raw_stats(int index) {
+  const int v = video_frame(index);
+  auto it = raw_stats_.find(v);
+  if (it == raw_stats_.end()) {
+    decode(v);
+    it = raw_stats_.find(v);
+  }
+  return it->second;
+}
 
 std::shared_ptr<const FramePyramid> Clip::frame(int index) {
+  index = video_frame(index);  // the cache holds video frames, so a new view keeps it
   auto it = cache_.find(index);
   if (it != cache_.end()) {
     ++hits_;

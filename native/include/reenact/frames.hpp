@@ -10,6 +10,7 @@
 #include <memory>
 #include <string>
 #include <unordered_map>
+#include <vector>
 
 namespace reenact {
 
@@ -90,7 +91,8 @@ class Clip {
   Clip& operator=(const Clip&) = delete;
 
   const std::string& path() const { return path_; }
-  int frame_count() const { return frame_count_; }
+  // Frames the clip presents: all of the video's, or the kept frames given to keep_frames().
+  int frame_count() const { return kept_.empty() ? frame_count_ : int(kept_.size()); }
   int width() const { return width_; }    // output size (after crop and scale)
   int height() const { return height_; }
   int source_width() const { return source_width_; }
@@ -103,6 +105,22 @@ class Clip {
   std::shared_ptr<const FramePyramid> frame(int index);
   // Grey float level-0 image of a frame (not cached separately).
   cv::Mat grey(int index);
+
+  // Raw brightness of a frame before normalisation (mean and spread of the cropped grey image
+  // in [0, 1] of the source range), recorded when it is decoded: blank frames and flicker are
+  // judged on these, which normalisation hides. Decodes the frame when it was not yet.
+  struct RawStats {
+    double mean = 0.0, stddev = 0.0;
+  };
+  RawStats raw_stats(int index);
+
+  // A view of kept frames (damage bridging: duplicated, blank, ghosted frames left out): from now
+  // on frame k of the clip is video frame video_frames[k], so a tracker sees consecutive kept
+  // frames. Indices strictly increasing, inside the video. An empty list presents all frames.
+  void keep_frames(std::vector<int> video_frames);
+  const std::vector<int>& kept_frames() const { return kept_; }
+  // Video frame (0-based) shown as frame `index` of the clip.
+  int video_frame(int index) const;
 
   // Makes the cache hold at least n pyramids (an interval solved jointly needs all its frames).
   void reserve(std::size_t n);
@@ -127,6 +145,8 @@ class Clip {
   int width_ = 0, height_ = 0, source_width_ = 0, source_height_ = 0;
   double fps_ = 0.0;
   int next_ = 0;  // frame the decoder will return on its next read
+  std::vector<int> kept_;  // keep_frames() view; empty: all frames
+  std::unordered_map<int, RawStats> raw_stats_;  // by video frame, 16 bytes each, never evicted
 
   std::list<int> lru_;  // most recent first
   std::unordered_map<int, std::pair<std::shared_ptr<const FramePyramid>, std::list<int>::iterator>>
