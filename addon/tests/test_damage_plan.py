@@ -63,3 +63,13 @@ def test_bridge_poses_interpolates_between_kept_frames():
     assert np.allclose(out[3]["rotations"]["hips"], quat.about_z(np.pi / 6))
     assert out[1] is poses[2] and out[7] is poses[5]  # held at the ends
     assert 2 in out and out[2] is poses[2]
+
+
+def test_keyframe_frames_are_never_bridged_and_views_map_back():
+    r = report()
+    r["duplicate_of"][4] = 3
+    r["duplicate_of"][7] = 6
+    p = damage.plan(r, keyframes=[0, 7])
+    assert p["bridge"] == {4: "duplicate"}
+    kept, position = damage.view_frames(p["runs"][0])
+    assert kept == [0, 1, 2, 3, 5, 6, 7, 8, 9, 10, 11] and position[5] == 4

@@ -66,6 +66,9 @@ def plan(report, keyframes=(), jitter_px=2.0, flicker_weight=0.5, frame_base=1):
             bridge[f] = "duplicate"
         elif report["ghost"][k]:
             bridge[f] = "ghost"
+    keys = sorted(int(k) for k in keyframes)
+    for k in keys:  # the artist's keyframe pose holds there: the tracker must see that frame
+        bridge.pop(k, None)
     kept = [f for f in frames if f not in bridge]
     offsets = {f: (float(report["offset_px"][index[f]][0]), float(report["offset_px"][index[f]][1])) for f in kept}
     weights = {f: flicker_weight for k, f in enumerate(frames) if report["flicker"][k] and f not in bridge}
@@ -73,7 +76,6 @@ def plan(report, keyframes=(), jitter_px=2.0, flicker_weight=0.5, frame_base=1):
     splices = [f for k, f in enumerate(frames) if report["splice"][k]]
     starts = [frames[0]] + splices if frames else []
     ends = [s - 1 for s in splices] + ([frames[-1]] if frames else [])
-    keys = sorted(int(k) for k in keyframes)
     runs = []
     for a, b in zip(starts, ends):
         inside = [k for k in keys if a <= k <= b]
@@ -111,6 +113,19 @@ def plan(report, keyframes=(), jitter_px=2.0, flicker_weight=0.5, frame_base=1):
     notes.sort(key=lambda n: n[0])
     return {"bridge": bridge, "duplicate_of": dup, "kept": kept, "offset_px": offsets, "weights": weights,
             "runs": runs, "messages": [t for _, t in notes]}
+
+
+def prepare(clip, first, last, keyframes, options=None, **plan_args):
+    """The one call a tracking job makes before tracking clip frames first..last (0-based):
+    analyse them and plan with the keyframes (clip frames). See plan()."""
+    return plan(analyse(clip, first, last, options), keyframes=keyframes, **plan_args)
+
+
+def view_frames(run):
+    """For one run of a plan: the video frames to give Clip.keep_frames() (position i of the view
+    is frame kept[i]) and the map back {frame: position} for keyframes and cameras."""
+    kept = list(run["kept"])
+    return kept, {f: i for i, f in enumerate(kept)}
 
 
 def camera_principal(principal, offset_px):

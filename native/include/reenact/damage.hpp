@@ -19,8 +19,10 @@ struct DamageOptions {
   // coarsest level at least 120 pixels wide (160x120 for a 640x480 clip).
   int level = -1;
   // Pyramid level of the phase correlation that measures the global shift and the frames'
-  // sameness; finer is more precise (a shift is reported in level-0 pixels either way).
-  int shift_level = 1;
+  // sameness (a shift is reported in level-0 pixels either way). Level 0: the grain that tells a
+  // duplicate from a still frame lives at the finest scale; on the old film a level-1 response no
+  // longer separates them.
+  int shift_level = 0;
   // Slow shading (uneven flicker, vignetting) is removed before comparing content: each image
   // minus its Gaussian blur of this sigma, in pixels of `level`.
   double flatten_sigma = 6.0;
@@ -28,8 +30,9 @@ struct DamageOptions {
   // Duplicate: phase correlation sees all of the whitened spectrum agree, film grain included.
   // Two real consecutive frames share the picture but not the grain, so 1 - response is the
   // clip's noise floor there; a duplicate's is this fraction of the floor (median over the clip)
-  // or less. A still actor leaves the grain's share, so still frames stay above it.
-  double duplicate_ratio = 0.15;
+  // or less. A still actor leaves the grain's share, so still frames stay above it. (Chosen from
+  // the gap in the distribution over video frames 127-520 of the old film, 0.03-0.04 of a 0.12 floor.)
+  double duplicate_ratio = 0.3;
 
   // Motion: a pixel of `level` changed when |difference| exceeds this many noise sigmas (the
   // pair's MAD; the moving figure is a minority of the frame).
