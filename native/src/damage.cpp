@@ -193,10 +193,10 @@ DamageReport analyse_damage(Clip& clip, int first, int last, const DamageOptions
   for (int i = first; i <= last; ++i) {
     FrameDamage& fd = rep.frames[std::size_t(i - first)];
     fd.frame = i;
+    Frame cur = an.load(i);  // decodes the frame (in order: no seeking), then its raw stats are known
     const Clip::RawStats rs = clip.raw_stats(i);
     fd.raw_mean = rs.mean;
     fd.raw_stddev = rs.stddev;
-    Frame cur = an.load(i);
     if (prev.index >= 0) {
       const PairMeasure m = an.pair(prev, cur);
       fd.shift_px = m.shift;

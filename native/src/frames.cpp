@@ -297,7 +297,7 @@ Clip::RawStats Clip::raw_stats(int index) {
   const int v = video_frame(index);
   auto it = raw_stats_.find(v);
   if (it == raw_stats_.end()) {
-    decode(v);
+    frame(index);  // cached: the caller usually wants the frame too
     it = raw_stats_.find(v);
   }
   return it->second;
