@@ -86,12 +86,14 @@ class Analyser {
     auto p = clip_.frame(index);
     Frame f;
     f.index = index;
-    f.fine = intensity(*p, shift_level_);
+    // In double: the whitened cross-power spectrum of phase correlation is noise at the grain's
+    // frequencies in float, and the grain is what tells a duplicate.
+    intensity(*p, shift_level_).convertTo(f.fine, CV_64F);
     f.flat = flatten(intensity(*p, level_), o_.flatten_sigma);
     fine_scale_ = p->levels[std::size_t(shift_level_)].scale;
     scale_ = p->levels[std::size_t(level_)].scale;
     if (window_.empty() || window_.size() != f.fine.size())
-      cv::createHanningWindow(window_, f.fine.size(), CV_32F);
+      cv::createHanningWindow(window_, f.fine.size(), CV_64F);
     return f;
   }
 

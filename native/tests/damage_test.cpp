@@ -23,7 +23,8 @@ std::vector<cv::Mat> walk_frames() {
     return copy;
   }
   Model model = standard_human(1.75);
-  const Camera cam = look_at(Vec3(0.3, -4.0, 1.1), Vec3(0, 0, 0.95), 300, 240, 180);
+  // A small figure in front of a textured wall, as in the films: the wall decides the global shift.
+  const Camera cam = look_at(Vec3(0.3, -8.0, 1.1), Vec3(0, 0, 0.95), 300, 240, 180);
   for (int t = 0; t < kFrames; ++t) {
     Pose p = Pose::rest(model);
     const double s = std::sin(0.5 * t);

@@ -27,8 +27,8 @@ inline void add_wall(std::vector<cv::Mat>& frames, unsigned seed = 7) {
   cv::randu(wall, 0.0, 1.0);
   cv::theRNG().state = seed;
   cv::randu(wall, 0.0, 1.0);
-  cv::GaussianBlur(wall, wall, cv::Size(0, 0), 2.0);
-  cv::normalize(wall, wall, -0.12, 0.12, cv::NORM_MINMAX);
+  cv::GaussianBlur(wall, wall, cv::Size(0, 0), 1.5);
+  cv::normalize(wall, wall, -0.25, 0.25, cv::NORM_MINMAX);
   for (cv::Mat& f : frames) f += wall;
 }
 
