@@ -78,7 +78,9 @@ def main(argv=None):
     with open(tmp, "w") as fh:
         json.dump(out, fh, indent=1)
     os.replace(tmp, a.json)
-    g = out["agreement_blender_1_127"]
+    g = dict(out["agreement_blender_1_127"])
+    for k in ("precision", "recall"):
+        g[k] = float("nan") if g[k] is None else g[k]
     print(f"damage_oldfilm: {len(frames)} frames, {out['ms_per_frame']:.1f} ms/frame; duplicates on video 127-520: "
           f"{len(late_dups)}/{len(late)} = {out['late_duplicate_rate']:.3f} (13->18 fps: "
           f"{out['expected_rate_13_to_18fps']:.3f}); Blender 1-127 vs annotator: precision {g['precision']:.2f}, "
