@@ -11,7 +11,9 @@ import _harness  # noqa: E402
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-from reenact import action_bvh, library, ops_model  # noqa: E402
+from reenact.blender import action_bvh, library
+from reenact.blender import actions as action_api  # noqa: E402
+from reenact.blender import armature  # noqa: E402
 from reenact.core import bvh as B  # noqa: E402
 from reenact.core import trackjob  # noqa: E402
 
@@ -20,8 +22,7 @@ OUT = os.path.join(_harness.OUT, "bvh_exchange")
 
 
 def _joints(obj, action, frames):
-    ad = obj.animation_data or obj.animation_data_create()
-    ad.action = action
+    action_api.assign_action(obj, action)
     out = []
     for f in frames:
         bpy.context.scene.frame_set(f)
@@ -34,7 +35,7 @@ class BvhExchange(unittest.TestCase):
     def setUp(self):
         os.makedirs(OUT, exist_ok=True)
         bpy.ops.wm.read_homefile(use_empty=True)
-        self.robot = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "Robot")
+        self.robot = armature.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "Robot")
 
     def test_round_trip(self):
         acts = library.load_actions(SAMPLE_LIB, ["walk", "hit"])

@@ -1,4 +1,4 @@
-"""The demo's human body (cli/demo_body.py through demo_blender.dress): the MakeHuman base mesh
+"""The demo's human body (demo/body.py through jobs/demo_blender.dress): the MakeHuman base mesh
 fitted to a 1.65 m robot rig and skinned to its bones follows the bones when the rig moves, stands
 on the floor at rest, and leaves the solids as the (render-hidden) collision solids."""
 import os
@@ -30,16 +30,16 @@ def _world_vertices(obj):
 class DemoHumanBody(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        from reenact.cli import demo_body
+        from demo import body as demo_body
         if not demo_body.available():
             raise unittest.SkipTest(f"{demo_body.ZAE} absent (Debian package assimp-testmodels)")
-        from reenact import ops_model
-        from reenact.cli import demo_blender
+        from reenact.blender import armature
+        from jobs import demo_blender
         from reenact.core import trackjob
 
         bpy.ops.wm.read_factory_settings(use_empty=True)
         ctx = bpy.context
-        cls.rig = ops_model.create_robot_armature(ctx, trackjob.standard_model(1.65), "heroine",
+        cls.rig = armature.create_robot_armature(ctx, trackjob.standard_model(1.65), "heroine",
                                                   location=(1.0, 2.0, 0.0))
         cls.rig.rotation_euler = (0.0, 0.0, 0.7)  # placed and turned: the body must follow
         cls.solids = demo_blender.apply_look(cls.rig, LOOK)
@@ -60,7 +60,7 @@ class DemoHumanBody(unittest.TestCase):
         self.assertFalse(body.hide_render)
         # the solids stay (the interference check's bodies) but do not render
         self.assertTrue(self.solids.hide_render)
-        from reenact import interference
+        from reenact.blender import interference
         self.assertTrue(interference._is_body_mesh(body))  # never taken for a prop
 
     def test_stands_on_the_floor_at_rest(self):
@@ -121,12 +121,13 @@ class GroundToFloor(unittest.TestCase):
     rig's sole line and then on the dressed mesh itself."""
 
     def test_soles_touch_the_floor_in_every_frame(self):
-        from reenact.cli import demo_body, demo_blender
-        from reenact import ops_model
+        from demo import body as demo_body
+        from jobs import demo_blender
+        from reenact.blender import armature
         from reenact.core import trackjob
 
         ctx = bpy.context  # (the scene of the class above: another rig stands elsewhere)
-        rig = ops_model.create_robot_armature(ctx, trackjob.standard_model(1.75), "walker", location=(5.0, 0.0, 0.0))
+        rig = armature.create_robot_armature(ctx, trackjob.standard_model(1.75), "walker", location=(5.0, 0.0, 0.0))
         frames = list(range(1, 13))
         for f in frames:
             bend = 0.6 * (f - 1) / (len(frames) - 1)  # knees bend more and more, the pelvis stays up

@@ -10,19 +10,19 @@ import _characters as C  # noqa: E402
 import _harness  # noqa: E402
 
 import bpy  # noqa: E402
+from reenact.blender import actions as action_api  # noqa: E402
 
-from reenact import interference  # noqa: E402
+from reenact.blender import interference  # noqa: E402
 
 SPEED = 0.05  # metres a frame
 
 
 def _glide(obj, frames, name):
     """An action moving the character straight ahead (-Y in its own frame) at SPEED."""
-    act = bpy.data.actions.new(name)
+    act = action_api.new_action(name)
     for f in (1, frames + 1):
         C.key_root(act, f, (0, -SPEED * (f - 1), 0), 0.0)
-    obj.animation_data_create()
-    obj.animation_data.action = act
+    action_api.assign_action(obj, act)
     return act
 
 
@@ -99,7 +99,7 @@ class Interference(unittest.TestCase):
         box.keyframe_insert("location", frame=1)
         box.location.y = -1.5 + SPEED * 29
         box.keyframe_insert("location", frame=30)
-        for fc in box.animation_data.action.fcurves:
+        for fc in action_api.curves(box.animation_data.action):
             for k in fc.keyframe_points:
                 k.interpolation = 'LINEAR'
         found = interference.check(bpy.context.scene)
@@ -135,10 +135,10 @@ class Interference(unittest.TestCase):
         # to frame 10): its own thighs interpenetrate on the way; at rest they are apart, and
         # the solids that touch at rest (pelvis and thighs, the neck in the chest) never count.
         from mathutils import Quaternion, Vector
-        from reenact import ops_model
+        from reenact.blender import armature
         from reenact.core import trackjob
 
-        rig = ops_model.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "crosser")
+        rig = armature.create_robot_armature(bpy.context, trackjob.standard_model(1.75), "crosser")
         for f, a in ((1, 0.0), (10, 0.4)):
             rig.pose.bones["thigh.L"].rotation_quaternion = Quaternion(Vector((0, 0, 1)), a)
             rig.pose.bones["thigh.R"].rotation_quaternion = Quaternion(Vector((0, 0, 1)), -a)
@@ -158,7 +158,7 @@ class Interference(unittest.TestCase):
     def test_placement_check(self):
         """The check the viewport runs after a move (debounced; here called directly, since the
         depsgraph handler only acts with a screen)."""
-        from reenact import ops_schedule
+        from reenact.ops import schedule as ops_schedule
 
         hero = C.make_character("hero", (0, 1.0, 0), 0)
         C.make_character("monster", (0, 0, 0), 0)

@@ -13,6 +13,7 @@ import _harness  # noqa: E402
 import _shotclip  # noqa: E402
 
 import bpy  # noqa: E402
+from reenact.blender import actions as action_api  # noqa: E402
 import numpy as np  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 
@@ -52,7 +53,7 @@ class Shot:
 def build_shot():
     """Model + rendered clip, then the artist's setup: clip loaded, scene from the clip, the
     armature back at a wrong pose."""
-    from reenact import ops_model
+    from reenact.blender import armature
 
     fresh_scene()
     assert bpy.ops.reenact.add_robot_model(height=1.75) == {'FINISHED'}
@@ -62,7 +63,7 @@ def build_shot():
     scene = bpy.context.scene
     _shotclip.place_camera(scene)
     robot.animation_data_clear()
-    ops_model.apply_pose(robot, {"root_translation": [0, 0, ops_model.read_pose(robot)["root_translation"][2]],
+    armature.apply_pose(robot, {"root_translation": [0, 0, armature.read_pose(robot)["root_translation"][2]],
                                  "rotations": {}})
     clip = bpy.data.movieclips.load(Shot.path)
     # the artist types the known lens into the Clip Editor's camera data
@@ -76,21 +77,21 @@ def build_shot():
 def place_joint_markers(robot, clip, frame, noise_px=0.0, seed=0):
     """Clip Editor tracks named after joints at the truth's projections (as an artist clicks
     them), projected by Blender's own camera code (an independent check of our conversion)."""
-    from reenact import ops_model
+    from reenact.blender import armature
 
     scene = bpy.context.scene
-    keep = ops_model.read_pose(robot)
-    ops_model.apply_pose(robot, Shot.truth[frame])
+    keep = armature.read_pose(robot)
+    armature.apply_pose(robot, Shot.truth[frame])
     rng = np.random.default_rng(seed + frame)
     w, h = clip.size
     world = {k: robot.matrix_world @ __import__("mathutils").Vector(v)
-             for k, v in ops_model.landmarks_armature(robot).items()}
+             for k, v in armature.landmarks_armature(robot).items()}
     for name in ALIGN_JOINTS:
         co = world_to_camera_view(scene, scene.camera, world[name])
         track = clip.tracking.tracks.get(name) or clip.tracking.tracks.new(name=name, frame=frame)
         dx, dy = rng.normal(0, noise_px, 2)
         track.markers.insert_frame(frame, co=(co.x + dx / w, co.y + dy / h))
-    ops_model.apply_pose(robot, keep)
+    armature.apply_pose(robot, keep)
 
 
 def rough_pose(pose, seed=0, angle=0.15, offset=0.05):
@@ -99,7 +100,7 @@ def rough_pose(pose, seed=0, angle=0.15, offset=0.05):
     from reenact.core import quat
 
     rng = np.random.default_rng(seed)
-    from reenact import ops_model  # noqa: F401
+    from reenact.blender import armature  # noqa: F401
 
     names = [s for s in ("pelvis", "abdomen", "chest", "neck", "head", "upper_arm.L", "forearm.L", "hand.L",
                          "upper_arm.R", "forearm.R", "hand.R", "thigh.L", "shin.L", "foot.L", "thigh.R",
@@ -111,10 +112,10 @@ def rough_pose(pose, seed=0, angle=0.15, offset=0.05):
 
 
 def joint_error_mm(robot, pose, truth_pose):
-    from reenact import ops_model
+    from reenact.blender import armature
 
-    a = ops_model.landmarks_armature(robot, pose)
-    b = ops_model.landmarks_armature(robot, truth_pose)
+    a = armature.landmarks_armature(robot, pose)
+    b = armature.landmarks_armature(robot, truth_pose)
     return 1000 * float(np.mean([np.linalg.norm(a[k] - b[k]) for k in a]))
 
 
@@ -156,10 +157,10 @@ class WorkflowBasics(unittest.TestCase):
         self.assertAlmostEqual(zmax, 1.6, delta=0.08)
         # the artist thickens a thigh: the tracker's model uses it
         pb["solid_radii_base"] = [0.2, 0.2]
-        from reenact import ops_model
+        from reenact.blender import armature
         from reenact.core import trackjob
 
-        model = trackjob.native_model(trackjob.model_spec(ops_model.model_description(robot)))
+        model = trackjob.native_model(trackjob.model_spec(armature.model_description(robot)))
         self.assertAlmostEqual(float(model.solid("thigh.L")["radii_base"][0]), 0.2)
         self.assertEqual(bpy.ops.reenact.update_solids(), {'FINISHED'})
 
@@ -167,39 +168,39 @@ class WorkflowBasics(unittest.TestCase):
         fresh_scene()
         bpy.ops.reenact.add_robot_model(height=1.75, shoulder_width=0.5, leg_length=0.9)
         robot = bpy.context.active_object
-        from reenact import ops_model
+        from reenact.blender import armature
 
-        lm = ops_model.landmarks_armature(robot)
+        lm = armature.landmarks_armature(robot)
         self.assertAlmostEqual(np.linalg.norm(lm["left_shoulder"] - lm["right_shoulder"]), 0.5, delta=1e-3)
         leg = np.linalg.norm(lm["left_knee"] - lm["left_hip"]) + np.linalg.norm(lm["left_ankle"] - lm["left_knee"])
         self.assertAlmostEqual(leg, 0.9, delta=1e-3)
 
     def test_keyframe_mark_jump_remove(self):
-        from reenact import ops_model
+        from reenact.blender import armature
 
         robot, clip = build_shot()
         scene = bpy.context.scene
         for f in (1, 12):
             scene.frame_set(f)
-            ops_model.apply_pose(robot, Shot.truth[f])
+            armature.apply_pose(robot, Shot.truth[f])
             self.assertEqual(bpy.ops.reenact.mark_keyframe(), {'FINISHED'})
         self.assertEqual([k.frame for k in robot.reenact.keyframes], [1, 12])
-        ops_model.apply_pose(robot, Shot.truth[5])
+        armature.apply_pose(robot, Shot.truth[5])
         bpy.ops.reenact.jump_to_keyframe(index=0)
         self.assertEqual(scene.frame_current, 1)
-        self.assertLess(joint_error_mm(robot, ops_model.read_pose(robot), Shot.truth[1]), 0.5)
+        self.assertLess(joint_error_mm(robot, armature.read_pose(robot), Shot.truth[1]), 0.5)
         bpy.ops.reenact.remove_keyframe(index=1)
         self.assertEqual([k.frame for k in robot.reenact.keyframes], [1])
         bpy.ops.ed.undo_push(message="test")
 
     def test_align_from_markers(self):
-        from reenact import ops_model
+        from reenact.blender import armature
 
         robot, clip = build_shot()
         for frame in (1, _shotclip.FRAMES):
             bpy.context.scene.frame_set(frame)
             place_joint_markers(robot, clip, frame, noise_px=0.3)
-            ops_model.apply_pose(robot, rough_pose(Shot.truth[frame], seed=frame))
+            armature.apply_pose(robot, rough_pose(Shot.truth[frame], seed=frame))
             self.assertEqual(bpy.ops.reenact.align_from_markers(), {'FINISHED'})
             kf = next(k for k in robot.reenact.keyframes if k.frame == frame)
             err = joint_error_mm(robot, json.loads(kf.pose_json), Shot.truth[frame])
@@ -216,7 +217,7 @@ class WorkflowBasics(unittest.TestCase):
         self.assertEqual(len(robot.reenact.keyframes), 0)
 
     def test_joint_marker_picker_places_projection(self):
-        from reenact import ops_model
+        from reenact.blender import armature
 
         robot, clip = build_shot()
         self.assertEqual(bpy.ops.reenact.add_joint_marker(joint="left_knee"), {'FINISHED'})
@@ -225,13 +226,13 @@ class WorkflowBasics(unittest.TestCase):
         scene = bpy.context.scene
         import mathutils
 
-        p = robot.matrix_world @ mathutils.Vector(ops_model.landmarks_armature(robot)["left_knee"])
+        p = robot.matrix_world @ mathutils.Vector(armature.landmarks_armature(robot)["left_knee"])
         ref = world_to_camera_view(scene, scene.camera, p)
         self.assertAlmostEqual(co[0], ref.x, delta=1e-3)
         self.assertAlmostEqual(co[1], ref.y, delta=1e-3)
 
     def test_scene_constraints_in_shot(self):
-        from reenact import ops_track
+        from reenact.ops import track as ops_track
 
         robot, clip = build_shot()
         bpy.context.scene.frame_set(1)
@@ -284,20 +285,20 @@ class MapRig(unittest.TestCase):
         return obj
 
     def test_map_and_pose(self):
-        from reenact import ops_model
+        from reenact.blender import armature
 
         rig = self._mixamo()
         self.assertEqual(bpy.ops.reenact.map_rig(), {'FINISHED'})
-        mapping = ops_model.bone_of(rig)
+        mapping = armature.bone_of(rig)
         self.assertEqual(mapping["thigh.L"], "mixamorig:LeftUpLeg")
         self.assertEqual(mapping["forearm.R"], "mixamorig:RightForeArm")
         self.assertEqual(mapping["pelvis"], "mixamorig:Hips")
-        pose = _shotclip.truth_pose(7, ops_model.read_pose(rig)["root_translation"][2])
-        ops_model.apply_pose(rig, pose)
-        back = ops_model.read_pose(rig)
+        pose = _shotclip.truth_pose(7, armature.read_pose(rig)["root_translation"][2])
+        armature.apply_pose(rig, pose)
+        back = armature.read_pose(rig)
         self.assertLess(joint_error_mm(rig, back, pose), 0.5)
         # the rig's own bones follow: the left knee bone's head is where the model's knee is
-        knee = ops_model.landmarks_armature(rig, pose)["left_knee"]
+        knee = armature.landmarks_armature(rig, pose)["left_knee"]
         head = np.array(rig.pose.bones["mixamorig:LeftLeg"].head)
         self.assertLess(np.linalg.norm(knee - head) * 1000, 1.0)
 
@@ -318,14 +319,14 @@ class MapRig(unittest.TestCase):
 @unittest.skipUnless(native_tracker(), "native tracker (reenact._native.track) not built yet")
 class TrackActor(unittest.TestCase):
     def _aligned_shot(self):
-        from reenact import ops_model
+        from reenact.blender import armature
 
         robot, clip = build_shot()
         scene = bpy.context.scene
         for frame in (1, _shotclip.FRAMES):
             scene.frame_set(frame)
             place_joint_markers(robot, clip, frame, noise_px=0.0)
-            ops_model.apply_pose(robot, rough_pose(Shot.truth[frame], seed=frame))
+            armature.apply_pose(robot, rough_pose(Shot.truth[frame], seed=frame))
             self.assertEqual(bpy.ops.reenact.align_from_markers(), {'FINISHED'})
         bpy.ops.reenact.add_scene_constraint(kind='FLOOR_CONTACT', segment="foot.L", frame_start=1,
                                              frame_end=4)
@@ -333,15 +334,18 @@ class TrackActor(unittest.TestCase):
 
     def _curve_errors(self, robot, action):
         """Mean 3D joint error (mm) and root error (mm) of the Action against the known motion."""
-        from reenact import ops_model
+        from reenact.blender import armature
 
-        samples = ops_model.action_samples(robot, action)
+        samples = armature.action_samples(robot, action)
         joints = [joint_error_mm(robot, samples[f]["pose"], Shot.truth[f]) for f in sorted(samples)]
         root = [1000 * np.linalg.norm(np.subtract(samples[f]["pose"]["root_translation"],
                                                   Shot.truth[f]["root_translation"])) for f in sorted(samples)]
         return float(np.mean(joints)), float(np.max(joints)), float(np.mean(root))
 
     def test_track_against_known_motion(self):
+        from reenact.blender import armature
+        from reenact.core import trackjob
+
         robot, clip = self._aligned_shot()
         lib = os.path.join(_shotclip.OUT, "test_library.blend")
         if os.path.exists(lib):
@@ -352,12 +356,25 @@ class TrackActor(unittest.TestCase):
         self.assertEqual(list(meta["frame_range"]), [1, _shotclip.FRAMES])
         self.assertEqual(len(meta["residuals"]), _shotclip.FRAMES)
         self.assertIn("floor_contact:foot.L", list(meta["constraints"]))
-        paths = {c.data_path for c in action.fcurves}
+        paths = {c.data_path for c in action_api.curves(action)}
         self.assertIn('pose.bones["thigh.L"].rotation_quaternion', paths)
         self.assertIn('pose.bones["pelvis"].location', paths)
         mean, worst, root = self._curve_errors(robot, action)
+        # the baseline: the same aligned keyframe poses interpolated, scored on the same frames
+        frames = sorted(armature.action_samples(robot, action))
+        keys = [dict(json.loads(k.pose_json), frame=k.frame) for k in robot.reenact.keyframes]
+        interp = trackjob.interpolate_keyframes(keys, frames[0], frames[-1])
+        interp_joints = [joint_error_mm(robot, p, Shot.truth[p["frame"]]) for p in interp]
+        interp_mean, interp_worst = float(np.mean(interp_joints)), float(np.max(interp_joints))
         print(f"reenact: Track Actor vs known motion: mean joint error {mean:.1f} mm, worst frame "
-              f"{worst:.1f} mm, root {root:.1f} mm over {_shotclip.FRAMES} frames")
+              f"{worst:.1f} mm, root {root:.1f} mm over {_shotclip.FRAMES} frames; interpolating the "
+              f"same keyframes: mean {interp_mean:.1f} mm, worst frame {interp_worst:.1f} mm")
+        _harness.write_figures("workflow.json", {
+            "test": "blender_tests/test_workflow.py::TrackActor::test_track_against_known_motion",
+            "frames": [frames[0], frames[-1]], "keyframes": sorted(k["frame"] for k in keys),
+            "tracked_mean_joint_mm": mean, "tracked_worst_joint_mm": worst, "tracked_root_mm": root,
+            "interp_mean_joint_mm": interp_mean, "interp_worst_joint_mm": interp_worst})
+        self.assertLess(mean, interp_mean)
         self.assertLess(mean, 60.0)
         self.assertLess(root, 40.0)
         self.assertTrue(os.path.exists(lib))
@@ -375,18 +392,18 @@ class TrackActor(unittest.TestCase):
         r = bpy.ops.reenact.track_actor(save_library=False, on_cancel='KEEP', stop_after_frames=5)
         self.assertEqual(r, {'FINISHED'})
         # the frames done (and the keyframe poses), not the whole range
-        keyed = {int(k.co[0]) for c in robot.animation_data.action.fcurves for k in c.keyframe_points}
+        keyed = {int(k.co[0]) for c in action_api.curves(robot.animation_data.action) for k in c.keyframe_points}
         self.assertGreater(len(keyed), 2)
         self.assertLess(len(keyed), _shotclip.FRAMES)
 
     def test_retrack_subrange_replaces_only_it(self):
-        from reenact import ops_model
+        from reenact.blender import armature
 
         robot, clip = self._aligned_shot()
         bpy.ops.reenact.track_actor(save_library=False)
-        first = ops_model.action_samples(robot, robot.animation_data.action)
+        first = armature.action_samples(robot, robot.animation_data.action)
         bpy.ops.reenact.track_actor(save_library=False, frame_start=8, frame_end=16)
-        second = ops_model.action_samples(robot, robot.animation_data.action)
+        second = armature.action_samples(robot, robot.animation_data.action)
         self.assertEqual(sorted(first), sorted(second))
         for f in (1, 5, 7, 17, 24):
             self.assertLess(joint_error_mm(robot, first[f]["pose"], second[f]["pose"]), 1e-3, f)
@@ -421,7 +438,7 @@ class CommandLine(unittest.TestCase):
         self.assertTrue(os.path.exists(lib))
 
     def test_track_files_json(self):
-        from reenact import ops_track
+        from reenact.ops import track as ops_track
         from reenact.core import shot as shotfmt
 
         robot, clip = self._shot()

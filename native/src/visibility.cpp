@@ -126,10 +126,11 @@ void sample_solid(const Solid& solid, int segment, double spacing, std::vector<S
 }
 
 void sample_surface(const Model& model, const Data& data, const Camera& camera, double points_per_pixel,
-                    std::vector<SurfaceSample>& out) {
+                    std::vector<SurfaceSample>& out, int min_segment_points) {
   if (!(points_per_pixel > 0.0)) throw std::invalid_argument("sample_surface: points_per_pixel must be > 0");
   out.clear();
   const double root_density = std::sqrt(points_per_pixel);
+  const double floor_points = std::min(double(std::max(min_segment_points, 0)), kMaxSamplesPerSolid / 4);
   for (std::size_t k = 0; k < model.size(); ++k) {
     const Solid& s = model.segments[k].solid;
     const Vec3 centre = camera.cam_from_world * (data.world_from_segment[k] * Vec3(0, 0.5 * s.length, 0));
@@ -137,7 +138,14 @@ void sample_surface(const Model& model, const Data& data, const Camera& camera, 
     // One pixel spans z / f metres at depth z; never finer than 0.1 mm.
     // Quantised to steps of 2^(1/4) (density within +-9% of the request) so that the same
     // points come back from frame to frame while the segment's depth changes a little.
-    const double exact = std::max(centre.z() / (camera.f * root_density), 1e-4);
+    double exact = std::max(centre.z() / (camera.f * root_density), 1e-4);
+    if (floor_points > 0) {
+      // about half the surface faces the camera: spacing^2 = (area / 2) / floor at most
+      const double rb = 0.5 * (s.radii_base.x() + s.radii_base.y()), rt = 0.5 * (s.radii_tip.x() + s.radii_tip.y());
+      const double r = rt > 0 ? 0.5 * (rb + rt) : rb;
+      const double area = 2.0 * M_PI * r * (s.length + r);
+      if (area > 0 && std::isfinite(area)) exact = std::max(std::min(exact, std::sqrt(0.5 * area / floor_points)), 1e-4);
+    }
     const double spacing = std::exp2(std::round(4.0 * std::log2(exact)) / 4.0);
     sample_solid(s, static_cast<int>(k), spacing, out);
   }
@@ -389,6 +397,71 @@ void visible_points(const Model& model, const Data& data, const Camera& camera,
     v.near_silhouette = edge;
     out.push_back(v);
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The tracker's sample points
+
+PointSampler::PointSampler(const Model& model, const SamplerSettings& settings) : s_(settings), raster_(model, 16) {
+  options_.drop_silhouette = true;
+  options_.grazing_cos = settings.min_facing;
+}
+
+const std::vector<VisiblePoint>& PointSampler::sample(const Model& model, const Data& data, const Camera& camera) {
+  sample_surface(model, data, camera, s_.points_per_pixel, samples_, s_.min_segment_points);
+  // The z-buffer at a reduced resolution is enough to decide occlusion and costs its pixel area.
+  const double scale = std::min(1.0, double(s_.raster_width) / std::max(camera.width, 1));
+  const Camera small = level_camera(camera, scale);
+  small_ = small;
+  raster_.render(model, data, small);
+  // A slanted surface's depth changes across one z-buffer pixel: the tolerance grows with it.
+  const double z_body = (small.cam_from_world * data.world_from_segment[0].translation()).z();
+  options_.depth_tolerance = 0.01 + 2.0 * std::max(z_body, 0.1) / small.f;
+  options_.silhouette_margin = 1;
+  visible_points(model, data, small, samples_, raster_, options_, all_);
+  const std::size_t m = all_.size();
+  const std::size_t want = s_.max_points > 0 ? std::min<std::size_t>(m, s_.max_points) : m;
+  out_.clear();
+  out_.reserve(want);
+  for (std::size_t j = 0; j < want; ++j) out_.push_back(all_[(j * m) / want]);
+  return out_;
+}
+
+const std::vector<VisiblePoint>& PointSampler::contour(const Model& model, const Data& data, const Camera& camera,
+                                                       int max_points) {
+  const double scale = std::min(1.0, double(s_.raster_width) / std::max(camera.width, 1));
+  const Camera small = level_camera(camera, scale);
+  small_ = small;
+  raster_.render(model, data, small);
+  all_.clear();
+  const int W = raster_.width(), H = raster_.height();
+  // outside the z-buffer is not background: a body cut by the frame edge has no outline there
+  auto background = [&](int x, int y) { return x >= 0 && y >= 0 && x < W && y < H && raster_.label_at(x, y) < 0; };
+  for (int y = raster_.y0; y < raster_.y1; ++y)
+    for (int x = raster_.x0; x < raster_.x1; ++x) {
+      if (raster_.label_at(x, y) < 0) continue;
+      if (!background(x - 1, y) && !background(x + 1, y) && !background(x, y - 1) && !background(x, y + 1)) continue;
+      VisiblePoint v;
+      double z;
+      if (!raster_.surface_at(data, small, x, y, v.segment, v.p_segment, z)) continue;
+      v.p_world = data.world_from_segment[v.segment] * v.p_segment;
+      v.depth = z;
+      all_.push_back(v);
+    }
+  const std::size_t m = all_.size();
+  const std::size_t want = max_points > 0 ? std::min<std::size_t>(m, std::size_t(max_points)) : m;
+  contour_.clear();
+  for (std::size_t j = 0; j < want; ++j) contour_.push_back(all_[(j * m) / want]);
+  return contour_;
+}
+
+bool PointSampler::seen(const Vec3& p_world, int segment) const {
+  const Vec3 pc = small_.cam_from_world * p_world;
+  if (pc.z() <= 1e-3) return false;
+  const int x = int(std::lround(small_.f * pc.x() / pc.z() + small_.cx));
+  const int y = int(std::lround(small_.f * pc.y() / pc.z() + small_.cy));
+  if (x < 0 || y < 0 || x >= raster_.width() || y >= raster_.height()) return false;
+  return raster_.label_at(x, y) == segment && pc.z() <= raster_.depth_at(x, y) + options_.depth_tolerance;
 }
 
 }  // namespace reenact

@@ -8,11 +8,15 @@ the next version name (`walk` -> `walk.v2` -> `walk.v3`), never an overwrite.
 import errno
 import os
 import re
+import fcntl
+
+from . import fileio
+from .errors import ReenactError
 
 _VERSION = re.compile(r"^(?P<base>.*?)\.v(?P<n>\d+)$")
 
 
-class LibraryError(RuntimeError):
+class LibraryError(ReenactError):
     """A library problem in one line that names the file."""
 
 
@@ -61,8 +65,6 @@ class LibraryLock:
         self._fd = None
 
     def __enter__(self):
-        import fcntl
-
         try:
             self._fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
@@ -80,8 +82,6 @@ class LibraryLock:
         return self
 
     def __exit__(self, *exc):
-        import fcntl
-
         if self._fd is not None:
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
@@ -90,37 +90,21 @@ class LibraryLock:
 
 
 def temp_path_for(path):
-    folder, name = os.path.split(os.path.abspath(path))
-    return os.path.join(folder, f".{name}.{os.getpid()}.tmp.blend")
+    return fileio.temp_path(path, ".blend")
 
 
 def commit_temp(tmp, path):
-    """Flush `tmp` to disk and rename it over `path`; on failure remove `tmp`, keep `path`."""
+    """Flush `tmp` to disk and rename it over `path` (core.fileio); on failure remove `tmp`,
+    keep `path`. The caller has read the new file back first (a full disk truncates silently)."""
     try:
         if not os.path.exists(tmp) or os.path.getsize(tmp) == 0:
             raise LibraryError(f"{path}: writing the new library failed (empty temporary file); "
                                f"the previous library is intact")
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-        try:
-            dfd = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
-            try:
-                os.fsync(dfd)
-            finally:
-                os.close(dfd)
-        except OSError:
-            pass
+        fileio.commit(tmp, path)
     except BaseException:
         discard_temp(tmp)
         raise
 
 
 def discard_temp(tmp):
-    try:
-        os.remove(tmp)
-    except OSError:
-        pass
+    fileio.discard(tmp)

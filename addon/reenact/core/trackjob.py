@@ -1,6 +1,11 @@
 """Runs a shot (core.shot dict) through the native core: builds the robot model, aligns 2D joint
-markers into keyframe poses (seed Fig. 5) and tracks the frame range (seed §2.2-3). No bpy: the
-Blender operators and `./reenact track --clip` both call this.
+markers into keyframe poses (seed Fig. 5) and tracks the frame range (seed §2.2-3). No bpy.
+
+The one tracker path: `run_tracker` is the only call of `_native.track` in the product. The
+Track Actor operator, `./reenact track`, the demo (`track(shot)`) and `./reenact bench
+synthetic` (`run_tracker` with its prepared model, cameras and true keyframe poses) all go
+through it, so every figure comes from the same code. Cameras are in the shot's dialect
+(core.shot: focal_px, principal, size, cam_from_world), turned native in `native_camera` only.
 
 Model description (stored on an armature as JSON and used by the add-on's pose conversion):
     {"joints": {joint: [x, y, z]},            # rest joints it was built from (native names)
@@ -8,11 +13,14 @@ Model description (stored on an armature as JSON and used by the add-on's pose c
      "landmarks": [{"name", "segment" (index), "p_segment" [x, y, z]}]}
 """
 import math
+import os
 import re
 
 import numpy as np
 
 from .. import native
+from . import constraint_kinds
+from . import quat
 
 MIN_ALIGN_MARKERS = 6
 
@@ -165,12 +173,13 @@ def project_joints(model, cam, pose_native):
 
 # -- alignment from 2D joint markers (seed Fig. 5) -------------------------------------------
 
-def align(model_desc, camera, cam_from_world, markers, init_pose):
+def align(model_desc, camera, cam_from_world, markers, init_pose, turns=6):
     """The 3D pose whose landmarks project onto 2D joint markers ({landmark: [x, y]} pixels),
     by the native Levenberg-Marquardt (align_2d: bone lengths fixed, limits kept, a prior toward
     the start pose). One view leaves depth flips open, so it starts from the armature's pose
     (the artist's rough posing) and, when that does not fit, also from it turned about the
-    vertical in 60-degree steps. Returns (pose dict, RMS error in pixels)."""
+    vertical in 60-degree steps (turns=1: the start pose only, for a warm start). Returns
+    (pose dict, RMS error in pixels)."""
     n = _n()
     model = native_model(model_desc)
     cam = native_camera(camera, cam_from_world)
@@ -183,10 +192,9 @@ def align(model_desc, camera, cam_from_world, markers, init_pose):
     joints = {k: (float(v[0]), float(v[1])) for k, v in markers.items()}
     start = n.clamp_to_limits(model, to_native_pose(model, init_pose))
     best = None
-    for turn in range(6):
+    for turn in range(max(1, min(int(turns), 6))):
         p0 = start.copy()
         if turn:
-            from . import quat
 
             half = math.pi / 6 * turn  # half of turn x 60 degrees
             R0 = np.asarray(model.world_from_segment_rest(0))[:3, :3]
@@ -211,47 +219,75 @@ def align(model_desc, camera, cam_from_world, markers, init_pose):
     return from_native_pose(model, best["pose"]), float(best["rms_px"])
 
 
+# -- the camera an artist does not know ------------------------------------------------------
+
+# chosen on the tuning motions of bench/camera_estimate_bench.py (see bench/results/camera_estimate.json)
+CAMERA_ESTIMATE_SETTINGS = dict(up_sigma_deg=3.0, height_prior_m=None)
+
+
+def warm_pose(pose, cam_from_world, ratio):
+    """The pose seen by the same camera with its focal length scaled by ratio: the body moved
+    along the camera rays by that ratio, so its image stays the same (the start of the next
+    focal's alignment in the camera estimate's continuation)."""
+    T = np.asarray(cam_from_world, float)
+    c = T[:3, :3] @ np.asarray(pose["root_translation"], float) + T[:3, 3]
+    w = T[:3, :3].T @ (c * ratio - T[:3, 3])
+    return {"root_translation": [float(x) for x in w], "rotations": dict(pose["rotations"])}
+
+
+def lift_keyframe(desc, model, camera, cam_from_world, keyframe, warm=None):
+    """The camera estimate's lift for one keyframe ({"frame", "joints"}): the model aligned to its
+    markers by a camera (dict) with pose cam_from_world. warm: None (from the rest pose in view,
+    all six turns) or (f_prev, pose at f_prev) (from that pose moved for this focal, one start).
+    Returns ({joint: world xyz}, rms_px, pose)."""
+    if warm is None:
+        init, turns = initial_pose_in_view(desc, camera, keyframe), 6
+    else:
+        init, turns = warm_pose(warm[1], cam_from_world, camera["focal_px"] / warm[0]), 1
+    pose, err = align(desc, camera, cam_from_world, keyframe["joints"], init, turns=turns)
+    names, P = _n().joint_positions(model, to_native_pose(model, pose))
+    return {nm: np.asarray(p, float) for nm, p in zip(names, P)}, err, pose
+
+def estimate_camera(shot, size):
+    """A static camera for a shot that gives none: focal length, height and tilt from the 2D
+    joint markers of its keyframes, the model's height and the floor under the feet
+    (core.camera_estimate). Returns (camera dict in the shot format, report dict)."""
+    from . import camera_estimate as CE
+
+    marked = [m for m in shot["markers"] if len(m["joints"]) >= MIN_ALIGN_MARKERS]
+    if not marked:
+        raise ValueError("the shot gives no camera and no frame with enough joint markers to "
+                         f"estimate one (at least {MIN_ALIGN_MARKERS} joints at a keyframe)")
+    desc = describe_spec(shot["model"])
+    model = native_model(shot["model"])
+    W, H = int(size[0]), int(size[1])
+
+    def camera_dict(f, cfw):
+        return {"focal_px": float(f), "size": [W, H], "principal": [W / 2.0, H / 2.0],
+                "cam_from_world": np.asarray(cfw).tolist(), "cam_from_world_per_frame": {}}
+
+    def lift(f, k, cam0, warm=None):
+        camera = camera_dict(f, cam0)
+        return lift_keyframe(desc, model, camera, cam0, marked[k], warm)
+
+    rest = desc["joints"]
+    floor_rest = min(p[2] for p in rest.values())
+    lowest = min(min(rest[j][2] for j in CE.FEET if j in rest), 1.0)
+    est = CE.estimate_camera([m["joints"] for m in marked], (W, H), lift,
+                             foot_height_m=lowest - floor_rest, **CAMERA_ESTIMATE_SETTINGS)
+    camera = camera_dict(est["focal_px"], est["cam_from_world"])
+    report = {k: est[k] for k in ("focal_px", "height_m", "tilt_deg", "roll_deg", "floor_residual_m",
+                                  "reprojection_px")}
+    report["keyframes"] = [m["frame"] for m in marked]
+    return camera, report
+
+
 # -- tracking --------------------------------------------------------------------------------
 
-def _horizontal(v):
-    v = np.array(v, float)
-    v[2] = 0.0
-    norm = np.linalg.norm(v)
-    return v / norm if norm > 1e-9 else np.array([0.0, -1.0, 0.0])
-
-
 def native_constraints(shot, keyframes):
-    """Shot scene constraints -> the native tracker's dicts (frames 0-based)."""
-    out = []
-    path = None
-    if len(keyframes) >= 2:
-        path = _horizontal(np.subtract(keyframes[-1]["root_translation"], keyframes[0]["root_translation"]))
-    for i, c in enumerate(shot["constraints"]):
-        frames = (c["frames"][0] - 1, c["frames"][1] - 1)
-        base = {"name": f"{c['type']}:{c['segment']}", "frames": frames, "weight": float(c["weight"])}
-        if c["type"] in ("floor_contact", "plane"):
-            n_ = np.asarray(c["plane"]["normal"], float)
-            base.update(point=(c["segment"], tuple(c.get("point", (0, 0, 0)))), quantity="position",
-                        normal=tuple(n_), offset=float(n_ @ np.asarray(c["plane"]["point"], float)))
-        elif c["type"] == "foot_plant":
-            # a planted foot does not move: zero velocity of its point along x, y and z (three
-            # rows d^T qdot = 0 of seed eq. 14); holds the depth a single view leaves open
-            for axis, normal in zip("xyz", np.eye(3)):
-                out.append(dict(base, name=f"{base['name']}:{axis}", point=(c["segment"], tuple(c.get("point", (0, 0, 0)))),
-                                quantity="velocity", normal=tuple(normal), offset=0.0))
-            continue
-        elif c["type"] == "straight_walk":
-            d = _horizontal(c["direction"])
-            across = np.cross(np.array([0.0, 0.0, 1.0]), d)
-            base.update(point=c["segment"], quantity="velocity", normal=tuple(across), offset=0.0)
-        elif c["type"] == "constant_speed":
-            d = _horizontal(c["direction"]) if "direction" in c else (path if path is not None else None)
-            if d is None:
-                raise ValueError(f"constraints[{i}] constant_speed: needs a 'direction' or two keyframes "
-                                 "to tell the walking direction")
-            base.update(point=c["segment"], quantity="acceleration", normal=tuple(d), offset=0.0)
-        out.append(base)
-    return out
+    """Shot scene constraints -> the native tracker's rows (frames 0-based), by their kinds
+    (core.constraint_kinds)."""
+    return constraint_kinds.native_rows(shot["constraints"], keyframes)
 
 
 def native_settings(settings):
@@ -271,17 +307,44 @@ def native_settings(settings):
     return s
 
 
-def open_clip(path, levels=4):
-    import os
-
+def open_clip(path, levels=4, crop=None, foreground=False):
+    """The shot's clip (or its foreground against the clean plate), through the shot's crop."""
     if not path:
         raise ValueError("the shot names no clip (give --clip VIDEO)")
     if not os.path.isfile(path):
         raise ValueError(f"{path}: clip file not found")
-    clip = _n().Clip(path, levels=levels)
+    extra = {"crop": tuple(crop["rect"]), "scale": float(crop["scale"])} if crop else {}
+    clip = _n().Clip(path, levels=levels, foreground=foreground, **extra)
     if clip.frame_count <= 0:
         raise ValueError(f"{path}: the clip has no frames")
     return clip
+
+
+def camera_in_crop(camera, crop, clip):
+    """The shot's camera seen in the crop's output pixels (pixel centres at integers)."""
+    (x0, y0, _w, _h), s = crop["rect"], crop["scale"]
+    size = camera.get("size") or [clip.width / s, clip.height / s]
+    cx, cy = camera.get("principal") or [size[0] / 2.0, size[1] / 2.0]
+    return dict(camera, focal_px=camera["focal_px"] * s, size=[clip.width, clip.height],
+                principal=[(cx - x0 + 0.5) * s - 0.5, (cy - y0 + 0.5) * s - 0.5])
+
+
+def shot_cameras(shot, camera, frame_count):
+    """One native camera, or one per clip frame for a moving camera."""
+    if camera["cam_from_world_per_frame"]:
+        return [native_camera(camera, shot_cam(shot, f + 1)) for f in range(frame_count)]
+    return native_camera(camera, camera["cam_from_world"])
+
+
+def run_tracker(model, clip, cameras, keyframe_poses, settings, first_frame, last_frame,
+                scene_constraints=None, joint_tracks=None, progress=None, silhouette=None, detections=None):
+    """THE call of the native tracker (seed §2.2-3) in the product: prepared native model, clip,
+    camera(s) and keyframe poses ({0-based frame: Pose or pose array}), 0-based frame range.
+    Returns the native result dict (poses, solved, residual, points, confidence, status, ...)."""
+    return _n().track(model, clip, cameras, keyframe_poses, scene_constraints=scene_constraints or None,
+                      joint_tracks=joint_tracks or None, settings=settings, first_frame=first_frame,
+                      last_frame=last_frame, progress=progress, silhouette=silhouette,
+                      detections=detections or None)
 
 
 def video_frames_in(message):
@@ -293,14 +356,39 @@ def video_frames_in(message):
 def track(shot, video_range=None, progress=None, stop_after=0):
     """Track a shot over video frames [first, last] (1-based, inclusive; default the shot's
     frame_range or first keyframe .. clip end). `progress(fraction, message)` returns False to
-    cancel. Returns {"frames": [{frame, root_translation, rotations, residual, confidence,
-    joints_2d}], "cancelled", "status", "error", "warnings" (trouble the tracker recovered from,
+    cancel. Returns {"frames": [{frame, root_translation, rotations, residual, points,
+    confidence, joints_2d}], "cancelled", "status", "error", "warnings" (trouble the tracker recovered from,
     e.g. a starting pass that diverged), "keyframes" (as used)}."""
     n = _n()
     settings = native_settings(shot["settings"])
-    clip = open_clip(shot.get("clip"), levels=max(4, settings["pyramid_levels"]))
+    levels = max(4, settings["pyramid_levels"])
+    crop = shot.get("crop")
+    clip = open_clip(shot.get("clip"), levels, crop)
     model = native_model(shot["model"])
+    camera_report = None
+    kp = shot.get("keypoints")
+    min_conf = float(settings["detection_min_confidence"])
+    if shot.get("camera") is None:
+        full = open_clip(shot.get("clip"), 1) if crop else clip  # the video's own size
+        marked = [m for m in shot["markers"] if len(m["joints"]) >= MIN_ALIGN_MARKERS]
+        if not marked and kp and not shot["keyframes"]:
+            # no markers: the camera from the detector's confident joints at several frames
+            if progress is not None:
+                progress(0.0, "estimating the camera from the detected joints")
+            lo, hi = video_range or shot.get("frame_range") or (1, clip.frame_count)
+            camera, camera_report = estimate_camera(
+                dict(shot, markers=detection_markers(kp, model.landmark_names, lo, hi, min_conf)),
+                (full.width, full.height))
+            camera_report["from_detections"] = True
+        else:
+            if progress is not None:
+                progress(0.0, "estimating the camera from the keyframes' markers")
+            camera, camera_report = estimate_camera(shot, (full.width, full.height))
+        shot = dict(shot, camera=camera)
     keyframes = keyframes_with_markers(shot, describe_spec(shot["model"]), progress)
+    if not keyframes and kp:
+        f0 = (video_range or shot.get("frame_range") or (first_detected_frame(kp),))[0]
+        keyframes = [keyframe_from_detections(shot, kp, f0, model.landmark_names, min_conf, progress)]
     if not keyframes:
         raise ValueError("the shot has no keyframe pose and no frame with enough joint markers")
     first, last = video_range or shot.get("frame_range") or (keyframes[0]["frame"], clip.frame_count)
@@ -311,12 +399,11 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         raise ValueError(f"no keyframe inside frames {first}-{last} (keyframes at "
                          f"{', '.join(str(k['frame']) for k in keyframes)}): align one first")
     cam = shot["camera"]
-    if cam["cam_from_world_per_frame"]:
-        cameras = [native_camera(cam, shot_cam(shot, f + 1)) for f in range(clip.frame_count)]
-    else:
-        cameras = native_camera(cam, cam["cam_from_world"])
+    # the tracker sees the crop's pixels; joints_2d are projected in the video's (the shot's)
+    view = shot_cameras(shot, cam, clip.frame_count)
+    cameras = shot_cameras(shot, camera_in_crop(cam, crop, clip), clip.frame_count) if crop else view
     size = cam.get("size")
-    if size and (size[0] != clip.width or size[1] != clip.height):
+    if not crop and size and (size[0] != clip.width or size[1] != clip.height):
         raise ValueError(f"{shot['clip']}: the camera is for {size[0]}x{size[1]} pixels but the clip is "
                          f"{clip.width}x{clip.height}")
     joint_tracks = []
@@ -329,6 +416,11 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         if name in model.landmark_names and len(obs) >= 1:
             joint_tracks.append({"point": name, "frames": np.array([f for f, _ in obs], dtype=np.int32),
                                  "pixels": np.array([xy for _, xy in obs], float)})
+    detections = detection_tracks(kp, model.landmark_names, first, last) if kp else []
+    if crop:  # the tracker sees the crop's pixels (pixel centres at integers)
+        (x0, y0, _w, _h), sc = crop["rect"], crop["scale"]
+        for t in joint_tracks + detections:
+            t["pixels"] = (np.asarray(t["pixels"], float) - [x0, y0] + 0.5) * sc - 0.5
     total = last - first + 1
     seen = set()
     calls = [0]
@@ -347,11 +439,11 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     if shot["settings"].get("silhouette"):
         if progress is not None:
             progress(0.0, "clean plate (median of 60 frames)")
-        silhouette = n.Clip(shot["clip"], levels=max(4, settings["pyramid_levels"]), foreground=True)
-    out = n.track(model, clip, cameras, {k["frame"] - 1: to_native_pose(model, k) for k in inside},
-                  scene_constraints=native_constraints(shot, inside) or None,
-                  joint_tracks=joint_tracks or None, settings=settings,
-                  first_frame=first - 1, last_frame=last - 1, progress=on_frame, silhouette=silhouette)
+        silhouette = open_clip(shot["clip"], levels, crop, foreground=True)
+    out = run_tracker(model, clip, cameras, {k["frame"] - 1: to_native_pose(model, k) for k in inside},
+                      settings, first - 1, last - 1, scene_constraints=native_constraints(shot, inside),
+                      joint_tracks=joint_tracks, progress=on_frame, silhouette=silhouette,
+                      detections=detections)
     frames = []
     poses = np.asarray(out["poses"], float)
     names = model.segment_names
@@ -362,14 +454,94 @@ def track(shot, video_range=None, progress=None, stop_after=0):
         frames.append({"frame": int(out["first_frame"]) + i + 1,
                        "root_translation": [float(x) for x in row[:3]],
                        "rotations": {name: [float(x) for x in row[3 + 4 * k: 7 + 4 * k]] for k, name in enumerate(names)},
-                       "residual": float(out["residual"][i]), "confidence": float(out["confidence"][i]),
-                       "joints_2d": project_joints(model, cameras[int(out["first_frame"]) + i]
-                                                   if isinstance(cameras, list) else cameras, p)})
+                       "residual": float(out["residual"][i]), "points": int(out["points"][i]),
+                       "confidence": float(out["confidence"][i]),
+                       "joints_2d": project_joints(model, view[int(out["first_frame"]) + i]
+                                                   if isinstance(view, list) else view, p)})
     status = out["status"]
     return {"frames": frames, "cancelled": status == "cancelled", "status": status,
             "error": video_frames_in(out.get("error")) or None,
             "warnings": [video_frames_in(w) for w in out.get("warnings") or []],
-            "keyframes": [k["frame"] for k in keyframes]}
+            "keyframes": [k["frame"] for k in keyframes],
+            "camera": shot["camera"], "camera_estimate": camera_report}
+
+
+def detection_tracks(keypoints, landmarks, first, last):
+    """A keypoint detector's joints (core.keypoints dict) as the tracker's detections (native
+    track(detections=...)): one track per joint with its confidence per frame; which count, and
+    how much, is the tracker's settings' (detection_min_confidence, detection_weight)."""
+    per = {}
+    for f, joints in keypoints["frames"].items():
+        f = int(f)
+        if not first <= f <= last:
+            continue
+        for name, (x, y, c) in joints.items():
+            if name in landmarks and c > 0:
+                per.setdefault(name, []).append((f - 1, (x, y), c))
+    return [{"point": name, "frames": np.array([f for f, _, _ in obs], dtype=np.int32),
+             "pixels": np.array([xy for _, xy, _ in obs], float),
+             "confidence": np.array([c for _, _, c in obs], float)}
+            for name, obs in sorted(per.items())]
+
+
+def confident_joints(keypoints, frame, landmarks, min_conf):
+    """{joint: [x, y]} of the model's joints the detector gives at `frame` with confidence."""
+    js = keypoints["frames"].get(str(frame)) or keypoints["frames"].get(frame) or {}
+    return {k: [float(v[0]), float(v[1])] for k, v in js.items() if k in landmarks and v[2] >= min_conf}
+
+
+def first_detected_frame(keypoints):
+    frames = sorted(int(f) for f, js in keypoints["frames"].items() if js)
+    if not frames:
+        raise ValueError("the detector found nobody in any frame of the keypoints")
+    return frames[0]
+
+
+def detection_markers(keypoints, landmarks, first, last, min_conf, count=5):
+    """Up to `count` frames spread over [first, last] with at least MIN_ALIGN_MARKERS confident
+    joints, as markers ({frame, joints}): what the camera estimate reads when nobody marked."""
+    good = [f for f in range(first, last + 1)
+            if len(confident_joints(keypoints, f, landmarks, min_conf)) >= MIN_ALIGN_MARKERS]
+    if not good:
+        raise ValueError(f"frames {first}-{last}: the detector found nobody with at least {MIN_ALIGN_MARKERS} "
+                         "confident joints; the camera cannot be estimated (give the shot a camera)")
+    pick = sorted({good[round(i * (len(good) - 1) / max(count - 1, 1))] for i in range(min(count, len(good)))})
+    return [{"frame": f, "joints": confident_joints(keypoints, f, landmarks, min_conf)} for f in pick]
+
+
+def keyframe_from_detections(shot, keypoints, frame, landmarks, min_conf, progress=None):
+    """The first frame's pose from the detector's joints alone (align_2d with the pose prior),
+    for a shot with keypoints and no keyframe."""
+    joints = confident_joints(keypoints, frame, landmarks, min_conf)
+    if len(joints) < MIN_ALIGN_MARKERS:
+        found = "the detector found nobody" if not joints else f"the detector found {len(joints)} confident joints"
+        raise ValueError(f"frame {frame}: {found}; at least {MIN_ALIGN_MARKERS} confident joints needed to "
+                         "align the first frame")
+    desc = describe_spec(shot["model"])
+    init = initial_pose_in_view(desc, shot["camera"], {"frame": frame, "joints": joints})
+    pose, err = align(desc, shot["camera"], shot_cam(shot, frame), joints, init)
+    if progress:
+        progress(0.0, f"aligned frame {frame} from {len(joints)} detected joints ({err:.2f} px)")
+    return dict(pose, frame=frame, aligned_error_px=err, from_detections=True)
+
+
+def interpolate_keyframes(keyframes, first, last):
+    """Keyframe poses slerped (rotations) and lerped (root) in between, one per frame of
+    [first, last]; held before the first and after the last keyframe. The baseline every
+    tracked result is judged against: what the artist has without the tracker."""
+    ks = sorted(keyframes, key=lambda k: k["frame"])
+    segs = list(ks[0]["rotations"])
+    frames = []
+    for f in range(first, last + 1):
+        lo = max((k for k in ks if k["frame"] <= f), key=lambda k: k["frame"], default=ks[0])
+        hi = min((k for k in ks if k["frame"] >= f), key=lambda k: k["frame"], default=ks[-1])
+        t = 0.0 if hi["frame"] == lo["frame"] else (f - lo["frame"]) / (hi["frame"] - lo["frame"])
+        rots = {s: [float(x) for x in quat.slerp(np.asarray(lo["rotations"][s], float),
+                                                 np.asarray(hi["rotations"][s], float), t)]
+                for s in segs if s in lo["rotations"] and s in hi["rotations"]}
+        root = (1 - t) * np.asarray(lo["root_translation"], float) + t * np.asarray(hi["root_translation"], float)
+        frames.append({"frame": f, "root_translation": [float(x) for x in root], "rotations": rots})
+    return frames
 
 
 def _mean_px(r, count):
