@@ -20,6 +20,9 @@ void for_each_option(DamageOptions& o, F&& f) {
   f("shift_level", o.shift_level);
   f("flatten_sigma", o.flatten_sigma);
   f("duplicate_ratio", o.duplicate_ratio);
+  f("duplicate_level", o.duplicate_level);
+  f("duplicate_change", o.duplicate_change);
+  f("duplicate_max_changed", o.duplicate_max_changed);
   f("motion_sigmas", o.motion_sigmas);
   f("blank_ratio", o.blank_ratio);
   f("blank_min_stddev", o.blank_min_stddev);
@@ -68,7 +71,7 @@ py::dict report_dict(const DamageReport& r, const DamageOptions& o) {
   py::array_t<int> frame(n), dup(n);
   py::array_t<double> shift({n, py::ssize_t(2)}), offset({n, py::ssize_t(2)});
   py::array_t<bool> blank(n), ghost(n), splice(n), foreign(n), flicker(n);
-  py::array_t<double> mix(n), gain(n), contrast(n), same(n), motion(n), dis(n), mean(n), sd(n);
+  py::array_t<double> mix(n), gain(n), contrast(n), same(n), motion(n), changed(n), dis(n), mean(n), sd(n);
   for (py::ssize_t k = 0; k < n; ++k) {
     const FrameDamage& f = r.frames[std::size_t(k)];
     frame.mutable_at(k) = f.frame;
@@ -87,6 +90,7 @@ py::dict report_dict(const DamageReport& r, const DamageOptions& o) {
     contrast.mutable_at(k) = f.contrast;
     same.mutable_at(k) = f.sameness;
     motion.mutable_at(k) = f.motion;
+    changed.mutable_at(k) = f.changed;
     dis.mutable_at(k) = f.dissimilarity;
     mean.mutable_at(k) = f.raw_mean;
     sd.mutable_at(k) = f.raw_stddev;
@@ -108,6 +112,7 @@ py::dict report_dict(const DamageReport& r, const DamageOptions& o) {
   d["flicker"] = flicker;
   d["sameness"] = same;
   d["motion"] = motion;
+  d["changed"] = changed;
   d["dissimilarity"] = dis;
   d["raw_mean"] = mean;
   d["raw_stddev"] = sd;
@@ -140,7 +145,7 @@ void wrap_damage(py::module_& m) {
         py::arg("clip"), py::arg("first") = 0, py::arg("last") = -1, py::arg("options") = py::none(),
         "Old-film damage of clip frames first..last (0-based, inclusive; last=-1: to the end): a dict of "
         "per-frame arrays (frame, duplicate_of, shift_px (N, 2), offset_px (N, 2), blank, ghost, ghost_mix, "
-        "splice, foreign, gain, contrast, flicker, sameness, motion, dissimilarity, raw_mean, raw_stddev) and "
+        "splice, foreign, gain, contrast, flicker, sameness, motion, changed, dissimilarity, raw_mean, raw_stddev) and "
         "the clip-wide floors.");
 
   // Methods of the Clip class registered by wrap_track: the kept-frames view.

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -68,13 +69,14 @@ double rms(const cv::Mat& a) { return std::sqrt(cv::mean(a.mul(a))[0]); }
 // One frame as the analysis keeps it while it is a neighbour.
 struct Frame {
   int index = -1;
-  cv::Mat fine;   // intensity at shift_level (phase correlation)
+  cv::Mat fine;   // intensity at shift_level times the Hann window (phase correlation)
   cv::Mat flat;   // flattened intensity at `level`
+  cv::Mat plain;  // intensity at duplicate_level (a duplicate's local change)
 };
 
 struct PairMeasure {
   Eigen::Vector2d shift = Eigen::Vector2d::Zero();  // level-0 px: b(x) = a(x - shift)
-  double sameness = 0.0, motion = 0.0, dissimilarity = 0.0, residual = 0.0;
+  double sameness = 0.0, motion = 0.0, dissimilarity = 0.0, residual = 0.0, changed = 0.0;
 };
 
 class Analyser {
@@ -90,19 +92,26 @@ class Analyser {
     // frequencies in float, and the grain is what tells a duplicate.
     intensity(*p, shift_level_).convertTo(f.fine, CV_64F);
     f.flat = flatten(intensity(*p, level_), o_.flatten_sigma);
+    f.plain = intensity(*p, o_.duplicate_level);
+    plain_scale_ = p->levels[std::size_t(o_.duplicate_level)].scale;
     fine_scale_ = p->levels[std::size_t(shift_level_)].scale;
     scale_ = p->levels[std::size_t(level_)].scale;
     if (window_.empty() || window_.size() != f.fine.size())
       cv::createHanningWindow(window_, f.fine.size(), CV_64F);
+    // Windowed here, once per frame. cv::phaseCorrelate given a window multiplies it into its
+    // inputs in place when their size needs no DFT padding (640x480 does not): a frame kept as the
+    // next pair's first image would be windowed twice, and then no pair of frames, a duplicate
+    // least of all, agrees (1 - response 0.13 for duplicates instead of 0.01).
+    f.fine = f.fine.mul(window_);
     return f;
   }
 
   PairMeasure pair(const Frame& a, const Frame& b) {
     PairMeasure m;
     double response = 0.0;
-    const cv::Point2d d = cv::phaseCorrelate(a.fine, b.fine, window_, &response);
+    const cv::Point2d d = cv::phaseCorrelate(a.fine, b.fine, cv::noArray(), &response);
     m.sameness = response;
-    m.shift = Eigen::Vector2d(d.x / fine_scale_, d.y / fine_scale_);
+    m.shift = refine_shift(a.plain, b.plain, Eigen::Vector2d(d.x / fine_scale_, d.y / fine_scale_));
     const cv::Mat aw = shifted(a.flat, m.shift.x() * scale_, m.shift.y() * scale_);
     const cv::Rect r = interior(b.flat, int(std::ceil(2.0 + m.shift.cwiseAbs().maxCoeff() * scale_)));
     const cv::Mat diff = b.flat(r) - aw(r);
@@ -113,7 +122,80 @@ class Analyser {
     std::vector<double> v(ad.begin<float>(), ad.end<float>());
     const double sigma = std::max(1.4826 * median_of(v), 1e-6);
     m.motion = double(cv::countNonZero(ad > o_.motion_sigmas * sigma)) / double(ad.total());
+    // Local change against the frame's own spread (normalised or not).
+    {
+      const double s = plain_scale_;
+      const cv::Mat ap = shifted(a.plain, m.shift.x() * s, m.shift.y() * s);
+      const cv::Rect rp = interior(b.plain, int(std::ceil(2.0 + m.shift.cwiseAbs().maxCoeff() * s)));
+      cv::Scalar mean, spread;
+      cv::meanStdDev(b.plain(rp), mean, spread);
+      const cv::Mat dp = cv::abs(b.plain(rp) - ap(rp));
+      m.changed = double(cv::countNonZero(dp > o_.duplicate_change * spread[0])) / double(dp.total());
+    }
     return m;
+  }
+
+  // The phase-correlation peak is a weighted centroid of a few bins: a figure moving a pixel or
+  // two against the wall pulls it. A few robust Gauss-Newton steps on the translation (Tukey
+  // weights: the moving figure is an outlier) leave the shift of the static scene.
+  // Started from the phase-correlation peak and from no shift; the result that matches most of
+  // the image (least median residual) wins: across a left-out frame the figure can own the peak.
+  Eigen::Vector2d refine_shift(const cv::Mat& a, const cv::Mat& b, Eigen::Vector2d shift) const {
+    double ra = 0.0, rb = 0.0;
+    const Eigen::Vector2d da = refine_from(a, b, shift, ra), db = refine_from(a, b, Eigen::Vector2d::Zero(), rb);
+    return rb < ra ? db : da;
+  }
+
+  Eigen::Vector2d refine_from(const cv::Mat& a, const cv::Mat& b, Eigen::Vector2d shift, double& residual) const {
+    const double s = plain_scale_;
+    Eigen::Vector2d d = shift * s;  // in duplicate_level pixels
+    residual = std::numeric_limits<double>::infinity();
+    for (int it = 0; it < 6; ++it) {
+      const cv::Mat aw = shifted(a, d.x(), d.y());
+      const cv::Rect r = interior(b, int(std::ceil(3.0 + d.cwiseAbs().maxCoeff())));
+      cv::Mat gx, gy;
+      cv::Sobel(aw, gx, CV_32F, 1, 0, 3, 0.125);
+      cv::Mat e = b(r) - aw(r);
+      gx = gx(r);
+      cv::Sobel(aw, gy, CV_32F, 0, 1, 3, 0.125);
+      gy = gy(r);
+      cv::Mat ae = cv::abs(e);
+      std::vector<double> v(ae.begin<float>(), ae.end<float>());
+      residual = median_of(v);
+      const double c = 4.685 * std::max(1.4826 * residual, 1e-6);
+      Eigen::Matrix2d H = Eigen::Matrix2d::Zero();
+      Eigen::Vector2d g = Eigen::Vector2d::Zero();
+      for (int y = 0; y < e.rows; ++y) {
+        const float *pe = e.ptr<float>(y), *px = gx.ptr<float>(y), *py = gy.ptr<float>(y);
+        for (int x = 0; x < e.cols; ++x) {
+          const double u = pe[x] / c;
+          if (std::abs(u) >= 1.0) continue;
+          const double w = (1 - u * u) * (1 - u * u);
+          H(0, 0) += w * px[x] * px[x];
+          H(0, 1) += w * px[x] * py[x];
+          H(1, 1) += w * py[x] * py[x];
+          g(0) += w * px[x] * pe[x];
+          g(1) += w * py[x] * pe[x];
+        }
+      }
+      H(1, 0) = H(0, 1);
+      const double det = H(0, 0) * H(1, 1) - H(0, 1) * H(1, 0);
+      if (!(det > 1e-12)) break;
+      // shifted(a, d + step) ~ aw - grad(aw) . step, so the residual e + grad . step is least at:
+      const Eigen::Vector2d step(-(H(1, 1) * g(0) - H(0, 1) * g(1)) / det, -(H(0, 0) * g(1) - H(1, 0) * g(0)) / det);
+      d += step;
+      if (step.norm() < 1e-3) break;
+    }
+    // A refinement that wandered off (no texture) keeps the phase-correlation estimate.
+    if (!((d / s - shift).norm() < 1.0)) {  // wandered off (no texture, or far from its start)
+      residual = std::numeric_limits<double>::infinity();
+      return shift;
+    }
+    const cv::Mat aw = shifted(a, d.x(), d.y());
+    const cv::Rect r = interior(b, int(std::ceil(3.0 + d.cwiseAbs().maxCoeff())));
+    cv::Mat ae = cv::abs(b(r) - aw(r));
+    residual = median_of(std::vector<double>(ae.begin<float>(), ae.end<float>()));
+    return d / s;
   }
 
   // Best a*prev + (1-a)*next for `cur` (prev, next already aligned to cur): residuals of the mix
@@ -140,7 +222,7 @@ class Analyser {
   Clip& clip_;
   const DamageOptions& o_;
   int level_, shift_level_;
-  double scale_ = 1.0, fine_scale_ = 1.0;
+  double scale_ = 1.0, fine_scale_ = 1.0, plain_scale_ = 1.0;
   cv::Mat window_;
 };
 
@@ -149,6 +231,7 @@ void check_options(const DamageOptions& o) {
   if (!(o.flatten_sigma > 0)) bad("flatten_sigma must be > 0");
   if (!(o.duplicate_ratio >= 0 && o.duplicate_ratio < 1)) bad("duplicate_ratio must be in [0, 1)");
   if (!(o.motion_sigmas > 0)) bad("motion_sigmas must be > 0");
+  if (!(o.duplicate_change > 0) || !(o.duplicate_max_changed >= 0)) bad("duplicate_change must be > 0, duplicate_max_changed >= 0");
   if (!(o.blank_ratio >= 0 && o.blank_ratio < 1)) bad("blank_ratio must be in [0, 1)");
   if (!(o.ghost_ratio > 0 && o.ghost_ratio < 1)) bad("ghost_ratio must be in (0, 1)");
   if (!(o.ghost_min_mix >= 0 && o.ghost_min_mix < 0.5)) bad("ghost_min_mix must be in [0, 0.5)");
@@ -173,9 +256,9 @@ DamageReport analyse_damage(Clip& clip, int first, int last, const DamageOptions
     level = 0;
     while (level + 1 < levels && p0->levels[std::size_t(level + 1)].width >= 120) ++level;
   }
-  if (level >= levels || o.shift_level < 0 || o.shift_level >= levels)
+  if (level >= levels || o.shift_level < 0 || o.shift_level >= levels || o.duplicate_level < 0 || o.duplicate_level >= levels)
     throw std::invalid_argument(clip.path() + ": damage level " + std::to_string(level) + " / shift_level " +
-                                std::to_string(o.shift_level) + " past the clip's " + std::to_string(levels) +
+                                std::to_string(o.shift_level) + " / duplicate_level " + std::to_string(o.duplicate_level) + " past the clip's " + std::to_string(levels) +
                                 " pyramid levels");
   Analyser an(clip, o, level, o.shift_level);
   const int n = last - first + 1;
@@ -204,6 +287,7 @@ DamageReport analyse_damage(Clip& clip, int first, int last, const DamageOptions
       fd.shift_px = m.shift;
       fd.sameness = m.sameness;
       fd.motion = m.motion;
+      fd.changed = m.changed;
       fd.dissimilarity = m.dissimilarity;
       if (prev2.index >= 0) {
         // prev2 and cur brought to prev's position by the measured shifts.
@@ -262,7 +346,7 @@ DamageReport analyse_damage(Clip& clip, int first, int last, const DamageOptions
   for (int k = 1; k < n; ++k) {
     FrameDamage& fd = F(k);
     if (fd.blank || F(k - 1).blank || fd.splice || fd.foreign) continue;
-    if (1.0 - fd.sameness < o.duplicate_ratio * rep.noise_floor) {
+    if (1.0 - fd.sameness < o.duplicate_ratio * rep.noise_floor && fd.changed <= o.duplicate_max_changed) {
       const FrameDamage& before = F(k - 1);
       fd.duplicate_of = before.duplicate_of >= 0 ? before.duplicate_of : before.frame;
     }

@@ -21,6 +21,7 @@ LAYERS = [
     ["camera", "collision"],               # pinhole camera, eq. 5/8 rows | interference distances
     ["visibility"],                        # surface samples, z-buffer, visible points, PointSampler
     ["frames"],                            # clip decoding, pyramids with gradients, frame cache
+    ["damage"],                            # old-film damage per frame (duplicates, jitter, blank, ghost, splice)
     ["robust_loss", "scene_constraints"],  # Tukey loss | eq. 14 rows and the KKT solve
     ["align"],                             # 2D joints -> pose at one frame (beside the tracker)
     ["track_input"],                       # TrackSettings (one field table), TrackInput, checks

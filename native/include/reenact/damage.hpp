@@ -33,6 +33,15 @@ struct DamageOptions {
   // or less. A still actor leaves the grain's share, so still frames stay above it. (Chosen from
   // the gap in the distribution over video frames 127-520 of the old film, 0.03-0.04 of a 0.12 floor.)
   double duplicate_ratio = 0.3;
+  // ...and nothing moved: a video codec copies the grain of static blocks from the frame before,
+  // so a real frame in which only a small figure moves agrees almost as well as a repeat. A
+  // duplicate changes by more than duplicate_change of the frame's spread (pyramid level
+  // duplicate_level, aligned by the measured shift) in at most duplicate_max_changed of its
+  // pixels (dust, a scratch). On the old film repeats change 0-60 full-size pixels, a gendarme
+  // stepping at the frame's edge 200-450.
+  int duplicate_level = 1;
+  double duplicate_change = 0.6;
+  double duplicate_max_changed = 3e-4;
 
   // Motion: a pixel of `level` changed when |difference| exceeds this many noise sigmas (the
   // pair's MAD; the moving figure is a minority of the frame).
@@ -82,6 +91,7 @@ struct FrameDamage {
   // The measures behind the decisions, for reports and tests.
   double sameness = 0.0;       // phase-correlation response against the previous frame (1: identical)
   double motion = 0.0;         // fraction of pixels that changed against the previous frame
+  double changed = 0.0;        // fraction of pixels off by more than duplicate_change (see DamageOptions)
   double dissimilarity = 0.0;  // 1 - correlation against the previous frame
   double raw_mean = 0.0, raw_stddev = 0.0;
 };
