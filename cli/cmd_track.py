@@ -137,6 +137,7 @@ def _run_files(args):
         out = {"reenact_track": 1, "clip": clip_path, "fps": shot.get("fps"),
                "frame_range": [frames[0]["frame"], frames[-1]["frame"]] if frames else None,
                "status": result["status"], "error": result["error"], "warnings": result.get("warnings", []),
+               "damage": result.get("damage", []),
                "keyframes": result["keyframes"],
                "settings": shot["settings"], "seconds": seconds, "frames": frames,
                "camera_estimate": result.get("camera_estimate"),
@@ -155,6 +156,8 @@ def _run_files(args):
         log(f"reenact: warning: {result['error']}")
     for w in result.get("warnings", []):
         log(f"reenact: warning: {w}")
+    for d in result.get("damage", []):
+        print(f"reenact: damage: {d}")
     return 0 if frames and result["status"] in ("ok", "diverged") else 1
 
 

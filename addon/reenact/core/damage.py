@@ -162,3 +162,122 @@ def bridge_poses(poses, bridged):
                for name, q in pa["rotations"].items()}
         out[f] = {"root_translation": [float(x) for x in root], "rotations": rot, "bridged": True}
     return out
+
+
+# --- the tracker's view of a run (run_tracker's damage path) --------------------------------------
+
+def view_camera(camera, offset_px, make_camera):
+    """A native camera for a kept frame whose whole image is shifted by offset_px (jitter
+    compensated through the principal point); `make_camera(f, cx, cy, w, h, cam_from_world)`."""
+    if abs(offset_px[0]) < 1e-9 and abs(offset_px[1]) < 1e-9:
+        return camera
+    cx, cy = camera_principal((camera.cx, camera.cy), offset_px)
+    return make_camera(camera.f, cx, cy, camera.width, camera.height, camera.cam_from_world)
+
+
+def view_rows(rows, pos):
+    """Frame-indexed inputs (joint tracks, detections: "frames" (K,) with per-frame arrays beside
+    it) seen through a view: entries at left-out frames dropped, frames renumbered {frame: position}."""
+    out = []
+    for t in rows or []:
+        frames = [int(f) for f in t["frames"]]
+        keep = [i for i, f in enumerate(frames) if f in pos]
+        if not keep:
+            continue
+        r = dict(t, frames=np.array([pos[frames[i]] for i in keep], dtype=np.int32))
+        for key in ("pixels", "confidence"):
+            if key in t:
+                r[key] = np.asarray(t[key])[keep]
+        out.append(r)
+    return out
+
+
+def view_constraints(rows, kept, pos):
+    """Scene constraints seen through a view: their (first, last) frames become the positions of
+    the kept frames inside; per-frame planes keep the kept frames' rows."""
+    out = []
+    for c in rows or []:
+        if c.get("frames") is None:
+            out.append(c)
+            continue
+        a, b = int(c["frames"][0]), int(c["frames"][1])
+        inside = [f for f in kept if a <= f <= b]
+        if not inside:
+            continue
+        r = dict(c, frames=(pos[inside[0]], pos[inside[-1]]))
+        if "normals" in c:
+            idx = [f - a for f in inside]
+            r["normals"] = np.asarray(c["normals"])[idx]
+            r["offsets"] = np.asarray(c["offsets"])[idx]
+        out.append(r)
+    return out
+
+
+def _pose_mix(pa, pb, t):
+    """Pose arrays (3 + 4n: root translation, then a (w, x, y, z) per segment) mixed at t."""
+    pa, pb = np.asarray(pa, float), np.asarray(pb, float)
+    out = (1 - t) * pa + t * pb
+    for k in range(3, len(pa), 4):
+        out[k:k + 4] = quat.slerp(pa[k:k + 4], pb[k:k + 4], t)
+    return out
+
+
+def bridge_result(plan, first, last, runs_out):
+    """One result over clip frames first..last from the runs tracked through their views.
+
+    `runs_out`: [(run, native result)] with each result over the run's kept frames (positions).
+    Kept frames take their tracked pose; a duplicate takes its source's pose; a blank, ghosted or
+    foreign frame is interpolated between the solved kept frames around it (or holds the nearer
+    one at a run's end). Frames of a run that was not tracked stay unsolved.
+    """
+    n = last - first + 1
+    width = None
+    for _run, out in runs_out:
+        p = np.asarray(out["poses"], float)
+        if p.size:
+            width = p.shape[1]
+    width = width or 3
+    poses = np.zeros((n, width))
+    solved = np.zeros(n, bool)
+    residual = np.full(n, np.nan)
+    confidence = np.zeros(n)
+    points = np.zeros(n, np.int64)
+    for run, out in runs_out:
+        kept = run["kept"]
+        p = np.asarray(out["poses"], float)
+        for i, f in enumerate(kept):
+            j = i - int(out.get("first_frame", 0))  # poses[0] is the view's first_frame
+            if j >= len(p) or not out["solved"][j]:
+                continue
+            k = f - first
+            poses[k], solved[k] = p[j], True
+            residual[k] = out["residual"][j]
+            confidence[k] = out["confidence"][j]
+            points[k] = out["points"][j]
+    bridged = []
+    for f in sorted(plan["bridge"]):
+        k = f - first
+        if not 0 <= k < n:
+            continue
+        run = next((r for r, _o in runs_out if r["first"] <= f <= r["last"]), None)
+        if run is None:
+            continue
+        src = plan["duplicate_of"].get(f)
+        if src is not None and first <= src <= last and solved[src - first]:
+            poses[k], solved[k], confidence[k] = poses[src - first], True, confidence[src - first]
+        else:
+            before = [g for g in run["kept"] if g < f and solved[g - first]]
+            after = [g for g in run["kept"] if g > f and solved[g - first]]
+            if not before and not after:
+                continue
+            if before and after:
+                a, b = before[-1], after[0]
+                poses[k] = _pose_mix(poses[a - first], poses[b - first], (f - a) / float(b - a))
+                confidence[k] = min(confidence[a - first], confidence[b - first])
+            else:
+                g = before[-1] if before else after[0]
+                poses[k], confidence[k] = poses[g - first], confidence[g - first]
+            solved[k] = True
+        bridged.append(f)
+    return {"first_frame": first, "poses": poses, "solved": solved, "residual": residual,
+            "confidence": confidence, "points": points, "bridged": bridged}

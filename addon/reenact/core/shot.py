@@ -73,7 +73,9 @@ CONSTRAINT_TYPES = constraint_kinds.NAMES  # the registry's kinds (core/constrai
 TRACKER_MODES = ("FULL", "PAPER")
 INTERVAL_STARTS = ("TRACK", "INTERPOLATE", "AUTO")
 DEFAULT_SETTINGS = {"mode": "FULL", "pyramid_levels": 3, "points_per_pixel": 0.05, "iterations": 4,
-                    "interval_start": "TRACK", "silhouette": False}
+                    "interval_start": "TRACK", "silhouette": False,
+                    # old-film damage found and bridged before tracking (core.damage)
+                    "damage": True}
 
 
 class ShotError(ReenactError):
@@ -415,8 +417,9 @@ def _validate_rest(src, data, shot, camera):
         _fail(src, "settings.mode", f"expected one of {', '.join(TRACKER_MODES)}")
     if settings["interval_start"] not in INTERVAL_STARTS:
         _fail(src, "settings.interval_start", f"expected one of {', '.join(INTERVAL_STARTS)}")
-    if not isinstance(settings["silhouette"], bool):
-        _fail(src, "settings.silhouette", "expected true or false")
+    for key in ("silhouette", "damage"):
+        if not isinstance(settings[key], bool):
+            _fail(src, f"settings.{key}", "expected true or false")
     for key in ("pyramid_levels", "iterations"):
         if isinstance(settings[key], bool) or not isinstance(settings[key], int) or settings[key] < 1:
             _fail(src, f"settings.{key}", "expected a positive integer")

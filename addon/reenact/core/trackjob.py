@@ -337,14 +337,61 @@ def shot_cameras(shot, camera, frame_count):
 
 
 def run_tracker(model, clip, cameras, keyframe_poses, settings, first_frame, last_frame,
-                scene_constraints=None, joint_tracks=None, progress=None, silhouette=None, detections=None):
+                scene_constraints=None, joint_tracks=None, progress=None, silhouette=None, detections=None,
+                damage_check=False, damage_options=None):
     """THE call of the native tracker (seed §2.2-3) in the product: prepared native model, clip,
     camera(s) and keyframe poses ({0-based frame: Pose or pose array}), 0-based frame range.
-    Returns the native result dict (poses, solved, residual, points, confidence, status, ...)."""
-    return _n().track(model, clip, cameras, keyframe_poses, scene_constraints=scene_constraints or None,
-                      joint_tracks=joint_tracks or None, settings=settings, first_frame=first_frame,
-                      last_frame=last_frame, progress=progress, silhouette=silhouette,
-                      detections=detections or None)
+    Returns the native result dict (poses, solved, residual, points, confidence, status, ...).
+
+    damage_check: old-film damage is found first (core.damage) and the tracker sees only the kept
+    frames (duplicated, blank, ghosted and foreign frames left out, a jitter compensated in each
+    frame's camera, each run between splices tracked from its own keyframes); the left-out frames
+    are bridged afterwards and the result's "damage" lists the findings by video frame (from 1)."""
+    if not damage_check:
+        return _n().track(model, clip, cameras, keyframe_poses, scene_constraints=scene_constraints or None,
+                          joint_tracks=joint_tracks or None, settings=settings, first_frame=first_frame,
+                          last_frame=last_frame, progress=progress, silhouette=silhouette,
+                          detections=detections or None)
+    from . import damage
+
+    n = _n()
+    plan = damage.prepare(clip, first_frame, last_frame, sorted(keyframe_poses), options=damage_options)
+    runs_out, status, error, warnings = [], "ok", "", []
+    for run in plan["runs"]:
+        if not run["keyframes"]:
+            continue  # after a splice with no keyframe: reported by the plan, left unsolved
+        kept, pos = damage.view_frames(run)
+        cams = cameras if isinstance(cameras, (list, tuple)) else [cameras] * clip.frame_count
+        view_cams = [damage.view_camera(cams[f], plan["offset_px"].get(f, (0.0, 0.0)), n.Camera) for f in kept]
+
+        def on_frame(i, residual, kept=kept):
+            return True if progress is None else progress(kept[i], residual)
+
+        clip.keep_frames(kept)
+        if silhouette is not None:
+            silhouette.keep_frames(kept)
+        try:
+            out = n.track(model, clip, view_cams, {pos[f]: p for f, p in keyframe_poses.items() if f in pos},
+                          scene_constraints=damage.view_constraints(scene_constraints, kept, pos) or None,
+                          joint_tracks=damage.view_rows(joint_tracks, pos) or None, settings=settings,
+                          first_frame=0, last_frame=len(kept) - 1, progress=on_frame, silhouette=silhouette,
+                          detections=damage.view_rows(detections, pos) or None)
+        finally:
+            clip.keep_frames([])
+            if silhouette is not None:
+                silhouette.keep_frames([])
+        # the view's frame numbers back to the clip's
+        back = lambda m, kept=kept: re.sub(r"\bframe (\d+)", lambda g: f"frame {kept[min(int(g.group(1)), len(kept) - 1)]}", m or "")
+        warnings += [back(w) for w in out.get("warnings") or []]
+        if out["status"] != "ok" and status == "ok":
+            status, error = out["status"], back(out.get("error"))
+        runs_out.append((run, out))
+        if out["status"] == "cancelled":
+            break
+    res = damage.bridge_result(plan, first_frame, last_frame, runs_out)
+    res.update(status=status, error=error, warnings=warnings, frames_done=int(res["solved"].sum()),
+               damage=plan["messages"], damage_plan=plan)
+    return res
 
 
 def video_frames_in(message):
@@ -357,8 +404,10 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     """Track a shot over video frames [first, last] (1-based, inclusive; default the shot's
     frame_range or first keyframe .. clip end). `progress(fraction, message)` returns False to
     cancel. Returns {"frames": [{frame, root_translation, rotations, residual, points,
-    confidence, joints_2d}], "cancelled", "status", "error", "warnings" (trouble the tracker recovered from,
-    e.g. a starting pass that diverged), "keyframes" (as used)}."""
+    confidence, bridged, joints_2d}], "cancelled", "status", "error", "warnings" (trouble the tracker
+    recovered from, e.g. a starting pass that diverged), "damage" (one line per damaged frame of the
+    old film, video frames from 1: what was bridged, compensated or split), "keyframes" (as used)}.
+    Damage is checked unless the shot's settings say "damage": false."""
     n = _n()
     settings = native_settings(shot["settings"])
     levels = max(4, settings["pyramid_levels"])
@@ -443,7 +492,8 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     out = run_tracker(model, clip, cameras, {k["frame"] - 1: to_native_pose(model, k) for k in inside},
                       settings, first - 1, last - 1, scene_constraints=native_constraints(shot, inside),
                       joint_tracks=joint_tracks, progress=on_frame, silhouette=silhouette,
-                      detections=detections)
+                      detections=detections, damage_check=bool(shot["settings"].get("damage", True)))
+    bridged = set(out.get("bridged") or [])
     frames = []
     poses = np.asarray(out["poses"], float)
     names = model.segment_names
@@ -456,6 +506,7 @@ def track(shot, video_range=None, progress=None, stop_after=0):
                        "rotations": {name: [float(x) for x in row[3 + 4 * k: 7 + 4 * k]] for k, name in enumerate(names)},
                        "residual": float(out["residual"][i]), "points": int(out["points"][i]),
                        "confidence": float(out["confidence"][i]),
+                       "bridged": int(out["first_frame"]) + i in bridged,
                        "joints_2d": project_joints(model, view[int(out["first_frame"]) + i]
                                                    if isinstance(view, list) else view, p)})
     status = out["status"]
@@ -463,6 +514,7 @@ def track(shot, video_range=None, progress=None, stop_after=0):
             "error": video_frames_in(out.get("error")) or None,
             "warnings": [video_frames_in(w) for w in out.get("warnings") or []],
             "keyframes": [k["frame"] for k in keyframes],
+            "damage": list(out.get("damage") or []),
             "camera": shot["camera"], "camera_estimate": camera_report}
 
 

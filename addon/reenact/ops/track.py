@@ -862,6 +862,12 @@ class REENACT_OT_track_actor(bpy.types.Operator):
             self.report({'WARNING'}, result["error"])
         for w in result.get("warnings") or []:
             self.report({'WARNING'}, w)
+        damage = result.get("damage") or []
+        if damage:  # old-film damage, by frame: what the tracker bridged, compensated or split
+            self.report({'WARNING'}, f"{len(damage)} damaged frames handled: " + "; ".join(damage[:8])
+                        + (" ..." if len(damage) > 8 else ""))
+            for d in damage:
+                print(f"reenact: damage: {d}")
         return {'FINISHED'}
 
 
