@@ -112,7 +112,10 @@ def main(argv=None):
         for t in range(a.trials):
             start = int(rng.integers(0, 700))
             clean = read(a.video, start, FRAMES)
-            other = read(a.other, 40 * t, 8, (clean[0].shape[1], clean[0].shape[0]))
+            other = read(a.other, (8 * t) % 32, 8, (clean[0].shape[1], clean[0].shape[0]))  # a 40-frame clip
+            if len(other) < 8:
+                print(f"damage_inject: {a.other}: fewer than 8 frames from {(8 * t) % 32}", file=sys.stderr)
+                return 2
             frames, truth = inject(clean, other, rng)
             d = os.path.join(tmp, f"t{t}")
             os.makedirs(d)

@@ -20,6 +20,11 @@ from reenact.core import damage  # noqa: E402
 
 VIDEO = os.path.normpath(os.path.join(ROOT, "..", "shared", "data", "video", "oldfilm_street_climb.mp4"))
 TRUTH = os.path.join(HERE, "footage", "oldfilm_man.truth.json")
+# The gendarme's annotation lists the damage of the whole clip (its "damage_method"): duplicates,
+# jitter (the static facade shifted > 1 px against its +-3 neighbours), flicker; no blank frame,
+# ghost or splice.
+TRUTH_WHOLE = os.path.join(HERE, "footage", "oldfilm_gendarme.truth.json")
+JITTER_PX = 1.0  # the annotator's criterion
 
 
 def agreement(found, truth):
@@ -73,6 +78,20 @@ def main(argv=None):
                                                            {f + 1 for f in annotated - still}),
         "messages": p["messages"],
     }
+    with open(TRUTH_WHOLE) as fh:
+        whole = json.load(fh)["damage"]
+    said = {kind: {int(k) for k, v in whole.items() if kind in v} for kind in ("duplicate", "jitter", "flicker")}
+    ours = {"duplicate": {f + 1 for f in dups},
+            "jitter": {f + 1 for f, (x, y) in zip(frames, rep["offset_px"]) if (x * x + y * y) ** 0.5 > JITTER_PX},
+            "flicker": {f + 1 for f, b in zip(frames, rep["flicker"]) if b}}
+    out["whole_clip_vs_annotation"] = {k: agreement(ours[k], said[k]) for k in ours}
+    for kind in ("blank", "ghost", "splice", "foreign"):  # none annotated: every finding is a false alarm
+        out["whole_clip_vs_annotation"][kind] = agreement({f + 1 for f in out[kind]}, set())
+    out["whole_clip_vs_annotation"]["_comment"] = (
+        "Blender frame numbers (video index + 1). Truth: " + os.path.basename(TRUTH_WHOLE) + " 'damage' over "
+        "frames 1-521 ('probable duplicate' counted as duplicate); jitter found = offset from the steady "
+        f"position > {JITTER_PX} px. The duplicate thresholds were checked against this annotation, "
+        "so it is not an independent test of them; the man's annotation of 1-127 was made separately.")
     os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
     tmp = a.json + ".tmp"
     with open(tmp, "w") as fh:
@@ -86,6 +105,13 @@ def main(argv=None):
           f"{out['expected_rate_13_to_18fps']:.3f}); Blender 1-127 vs annotator: precision {g['precision']:.2f}, "
           f"recall {g['recall']:.2f}; blank {out['blank']}, ghost {out['ghost']}, splice {out['splice']}, "
           f"foreign {out['foreign']}, max offset {out['max_offset_px']:.2f} px -> {a.json}")
+    for k, v in out["whole_clip_vs_annotation"].items():
+        if k.startswith("_"):
+            continue
+        pr = "nan" if v["precision"] is None else f"{v['precision']:.3f}"
+        rc = "n/a" if v["recall"] is None else f"{v['recall']:.3f}"
+        print(f"damage_oldfilm: whole clip {k}: {len(v['found'])} found, {len(v['annotated'])} annotated, "
+              f"precision {pr}, recall {rc}; missed {v['missed'][:12]}, extra {v['extra'][:12]}")
     return 0
 
 

@@ -73,3 +73,41 @@ def test_keyframe_frames_are_never_bridged_and_views_map_back():
     assert p["bridge"] == {4: "duplicate"}
     kept, position = damage.view_frames(p["runs"][0])
     assert kept == [0, 1, 2, 3, 5, 6, 7, 8, 9, 10, 11] and position[5] == 4
+
+
+def _pose(x, angle):
+    return np.concatenate([[x, 0, 0], quat.about_z(angle), quat.identity()])
+
+
+def test_bridge_result_duplicate_takes_its_source_and_blank_is_interpolated():
+    r = report(10)
+    r["duplicate_of"][3] = 2
+    r["blank"][5] = True
+    r["splice"][8] = True
+    p = damage.plan(r, keyframes=[0])
+    run = p["runs"][0]
+    assert run["kept"] == [0, 1, 2, 4, 6, 7]
+    # what the tracker returned over the view (positions 0..5 = frames 0, 1, 2, 4, 6, 7)
+    tracked = np.array([_pose(x, 0.1 * x) for x in (0.0, 1.0, 2.0, 4.0, 6.0, 7.0)])
+    out = {"first_frame": 0, "poses": tracked, "solved": np.ones(6, bool), "residual": np.full(6, 0.01),
+           "confidence": np.ones(6), "points": np.full(6, 100)}
+    res = damage.bridge_result(p, 0, 9, [(run, out)])
+    assert np.allclose(res["poses"][4], tracked[3])  # a kept frame: its own pose
+    assert np.allclose(res["poses"][3], res["poses"][2])  # the duplicate: its source's pose
+    assert np.allclose(res["poses"][5][:3], [5.0, 0, 0])  # the blank frame: between 4 and 6
+    assert np.allclose(res["poses"][5][3:7], quat.about_z(0.5))
+    assert res["solved"][:8].all() and not res["solved"][8:].any()  # after the splice: no keyframe
+    assert sorted(res["bridged"]) == [3, 5]
+
+
+def test_views_renumber_tracks_and_constraints():
+    pos = {0: 0, 1: 1, 2: 2, 4: 3, 6: 4}
+    rows = damage.view_rows([{"point": "left_ankle", "frames": np.array([1, 3, 4]),
+                              "pixels": np.array([[1, 1], [3, 3], [4, 4]], float),
+                              "confidence": np.array([0.9, 0.8, 0.7])}], pos)
+    assert rows[0]["frames"].tolist() == [1, 3] and rows[0]["pixels"].tolist() == [[1, 1], [4, 4]]
+    assert rows[0]["confidence"].tolist() == [0.9, 0.7]
+    cons = damage.view_constraints([{"point": "left_toe", "frames": (3, 6), "normals": np.eye(3)[[2, 2, 2, 2]],
+                                     "offsets": np.array([0.0, 0.1, 0.2, 0.3])},
+                                    {"point": "right_toe", "frames": (3, 3)}], [0, 1, 2, 4, 6], pos)
+    assert len(cons) == 1 and cons[0]["frames"] == (3, 4) and cons[0]["offsets"].tolist() == [0.1, 0.3]

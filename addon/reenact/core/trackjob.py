@@ -346,7 +346,10 @@ def run_tracker(model, clip, cameras, keyframe_poses, settings, first_frame, las
     damage_check: old-film damage is found first (core.damage) and the tracker sees only the kept
     frames (duplicated, blank, ghosted and foreign frames left out, a jitter compensated in each
     frame's camera, each run between splices tracked from its own keyframes); the left-out frames
-    are bridged afterwards and the result's "damage" lists the findings by video frame (from 1)."""
+    are bridged afterwards and the result's "damage" lists the findings by video frame (from 1).
+    damage_check may name the clip to analyse, {"clip": uncropped Clip, "scale": crop scale}: damage
+    is a whole-frame matter (the grain of the whole frame tells a duplicate), and a crop's pixels
+    are `scale` of the video's."""
     if not damage_check:
         return _n().track(model, clip, cameras, keyframe_poses, scene_constraints=scene_constraints or None,
                           joint_tracks=joint_tracks or None, settings=settings, first_frame=first_frame,
@@ -355,7 +358,9 @@ def run_tracker(model, clip, cameras, keyframe_poses, settings, first_frame, las
     from . import damage
 
     n = _n()
-    plan = damage.prepare(clip, first_frame, last_frame, sorted(keyframe_poses), options=damage_options)
+    whole, scale = (clip, 1.0) if damage_check is True else (damage_check["clip"], float(damage_check["scale"]))
+    plan = damage.prepare(whole, first_frame, last_frame, sorted(keyframe_poses), options=damage_options)
+    plan["offset_px"] = {f: (x * scale, y * scale) for f, (x, y) in plan["offset_px"].items()}
     runs_out, status, error, warnings = [], "ok", "", []
     for run in plan["runs"]:
         if not run["keyframes"]:
@@ -492,7 +497,9 @@ def track(shot, video_range=None, progress=None, stop_after=0):
     out = run_tracker(model, clip, cameras, {k["frame"] - 1: to_native_pose(model, k) for k in inside},
                       settings, first - 1, last - 1, scene_constraints=native_constraints(shot, inside),
                       joint_tracks=joint_tracks, progress=on_frame, silhouette=silhouette,
-                      detections=detections, damage_check=bool(shot["settings"].get("damage", True)))
+                      detections=detections,
+                      damage_check=bool(shot["settings"].get("damage", True)) and (
+                          {"clip": open_clip(shot["clip"], 4), "scale": crop["scale"]} if crop else True))
     bridged = set(out.get("bridged") or [])
     frames = []
     poses = np.asarray(out["poses"], float)
