@@ -350,11 +350,16 @@ def run_tracker(model, clip, cameras, keyframe_poses, settings, first_frame, las
     damage_check may name the clip to analyse, {"clip": uncropped Clip, "scale": crop scale}: damage
     is a whole-frame matter (the grain of the whole frame tells a duplicate), and a crop's pixels
     are `scale` of the video's."""
-    if not damage_check:
+    def native_track(clip, cameras, keyframe_poses, scene_constraints, joint_tracks, first_frame, last_frame,
+                     progress, detections):  # the one call
         return _n().track(model, clip, cameras, keyframe_poses, scene_constraints=scene_constraints or None,
                           joint_tracks=joint_tracks or None, settings=settings, first_frame=first_frame,
                           last_frame=last_frame, progress=progress, silhouette=silhouette,
                           detections=detections or None)
+
+    if not damage_check:
+        return native_track(clip, cameras, keyframe_poses, scene_constraints, joint_tracks, first_frame,
+                            last_frame, progress, detections)
     from . import damage
 
     n = _n()
@@ -376,11 +381,10 @@ def run_tracker(model, clip, cameras, keyframe_poses, settings, first_frame, las
         if silhouette is not None:
             silhouette.keep_frames(kept)
         try:
-            out = n.track(model, clip, view_cams, {pos[f]: p for f, p in keyframe_poses.items() if f in pos},
-                          scene_constraints=damage.view_constraints(scene_constraints, kept, pos) or None,
-                          joint_tracks=damage.view_rows(joint_tracks, pos) or None, settings=settings,
-                          first_frame=0, last_frame=len(kept) - 1, progress=on_frame, silhouette=silhouette,
-                          detections=damage.view_rows(detections, pos) or None)
+            out = native_track(clip, view_cams, {pos[f]: p for f, p in keyframe_poses.items() if f in pos},
+                               damage.view_constraints(scene_constraints, kept, pos),
+                               damage.view_rows(joint_tracks, pos), 0, len(kept) - 1, on_frame,
+                               damage.view_rows(detections, pos))
         finally:
             clip.keep_frames([])
             if silhouette is not None:
