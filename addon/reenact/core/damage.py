@@ -3,8 +3,8 @@
 The plan says which frames the tracker must not track but bridge (duplicates, blank, ghosted and
 foreign frames: their poses are interpolated from the kept neighbours in time), the image shift
 of every kept frame to compensate (as a per-frame principal-point offset of its camera), where
-splices split an interval into runs (each tracked from its own keyframes), which frames are
-down-weighted (strong flicker), and one line per finding for the artist.
+splices split an interval into runs (each tracked from its own keyframes), which frames flicker
+(reported; the clip's normalisation evens their brightness), and one line per finding.
 
 Frames in the report and the plan are clip frames (0-based, the native numbering); messages name
 video frames as the artist counts them (from `frame_base`, 1 by default). No bpy here.
@@ -109,7 +109,7 @@ def plan(report, keyframes=(), jitter_px=2.0, flicker_weight=0.5, frame_base=1):
     for f in sorted(weights):
         k = index[f]
         notes.append((f, f"frame {f + base}: flicker, brightness x{float(report['gain'][k]):.2f} and contrast "
-                         f"x{float(report['contrast'][k]):.2f} of its neighbours (down-weighted)"))
+                         f"x{float(report['contrast'][k]):.2f} of its neighbours (evened out by normalisation)"))
     notes.sort(key=lambda n: n[0])
     return {"bridge": bridge, "duplicate_of": dup, "kept": kept, "offset_px": offsets, "weights": weights,
             "runs": runs, "messages": [t for _, t in notes]}
