@@ -76,3 +76,37 @@ def test_without_the_check_the_duplicates_are_tracked_as_frames(film_shot):
     res = TJ.track(off, (1, 19))
     assert res["damage"] == []
     assert not any(f["bridged"] for f in res["frames"])
+
+
+def test_damage_added_to_the_film_is_reported_and_a_splice_ends_the_interval_cleanly(film_shot, tmp_path):
+    """Video frames 0-19 of the film with a gate jitter (3), a blank frame (8) and a ghost (14)
+    added, then a cut to vtest.avi from 20 on; keyframes at Blender 1 and 19."""
+    cv2 = pytest.importorskip("cv2")
+    shot, _ = film_shot
+    vtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi"  # Debian's opencv-doc
+    if not os.path.exists(vtest):
+        pytest.skip(f"{vtest} not found (Debian package opencv-doc)")
+    cap = cv2.VideoCapture(shot["clip"])
+    film = [cap.read()[1] for _ in range(20)]
+    cap = cv2.VideoCapture(vtest)
+    other = [cv2.resize(cap.read()[1], (640, 480), interpolation=cv2.INTER_AREA) for _ in range(10)]
+    frames = [f.copy() for f in film] + other
+    frames[3] = cv2.warpAffine(film[3], np.float32([[1, 0, 4.0], [0, 1, -3.0]]), (640, 480),
+                               borderMode=cv2.BORDER_REFLECT)
+    frames[8] = np.full_like(film[8], 20)
+    frames[14] = (0.5 * film[13].astype(float) + 0.5 * film[15]).astype(np.uint8)
+    for i, f in enumerate(frames):
+        cv2.imwrite(str(tmp_path / f"f_{i:04d}.png"), f)
+    damaged = dict(shot, clip=str(tmp_path / "f_0000.png"), frame_range=[1, 30])
+    res = TJ.track(damaged, (1, 30))
+    msgs = res["damage"]
+    assert "frame 9: blank (bridged)" in msgs, msgs
+    assert any(m.startswith("frame 15: ghosted") for m in msgs), msgs
+    jit = [float(m.split("up to ")[1].split()[0]) for m in msgs if m.startswith("frame 4: jitter up to")]
+    assert jit and abs(jit[0] - 5.0) < 0.5, msgs  # the added shift is 5 px
+    assert "frame 21: splice, a new shot starts (the interval is split here)" in msgs, msgs
+    assert any(m.startswith("frames 21-30: no keyframe in this run") for m in msgs), msgs
+    solved = {f["frame"]: f for f in res["frames"]}
+    assert sorted(solved) == list(range(1, 21))  # the frames before the cut all kept
+    assert res["status"] == "ok", res["error"]
+    assert solved[9]["bridged"] and solved[15]["bridged"] and not solved[4]["bridged"]
