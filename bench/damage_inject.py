@@ -1,6 +1,7 @@
 """Damage added to a clean real clip (OpenCV's vtest.avi: a static street camera, walkers, 10 fps)
 at known frames, then found by the native analysis: precision and recall per kind (blank, jitter
-shift, ghost = blend of the neighbours, duplicate, splice = another shot from a frame on). Several
+shift, ghost = blend of the neighbours, duplicate, splice = another shot from a frame on; the
+frames of the other shot itself are not scored). Several
 trials, each a different stretch of the clip and different frames. Writes a JSON (default
 bench/results/damage_inject.json).
 
@@ -123,8 +124,13 @@ def main(argv=None):
                 cv2.imwrite(os.path.join(d, f"f_{i:04d}.png"), f)
             rep = damage.analyse(n.Clip(os.path.join(d, "f_%04d.png")))
             found = found_sets(rep, damage.plan(rep))
+            # The other shot's own frames have no known truth (a handheld phone clip: it shakes and
+            # moves); what is found there is kept apart, not scored.
+            cut = min(truth["splice"])
+            other_found = {k: sorted(f for f in v if f > cut) for k, v in found.items()}
+            found = {k: (v if k == "splice" else {f for f in v if f < cut}) for k, v in found.items()}
             row = {"start_frame": start, "truth": {k: sorted(v) for k, v in truth.items()},
-                   "found": {k: sorted(v) for k, v in found.items()}}
+                   "found": {k: sorted(v) for k, v in found.items()}, "found_in_other_shot": other_found}
             for k in KINDS:
                 tp = len(found[k] & truth[k])
                 total[k]["tp"] += tp
