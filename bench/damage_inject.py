@@ -98,6 +98,7 @@ def main(argv=None):
     ap.add_argument("--video", default=VIDEO)
     ap.add_argument("--other", default=OTHER)
     ap.add_argument("--trials", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=17, help="17 chose ghost_min_change; others are held out")
     ap.add_argument("--json", default=os.path.join(HERE, "results", "damage_inject.json"))
     a = ap.parse_args(argv)
     for p in (a.video, a.other):
@@ -105,7 +106,7 @@ def main(argv=None):
             print(f"damage_inject: {p}: not found", file=sys.stderr)
             return 2
     n = native.require()
-    rng = np.random.default_rng(17)
+    rng = np.random.default_rng(a.seed)
     total = {k: {"tp": 0, "found": 0, "truth": 0} for k in KINDS}
     trials = []
     tmp = tempfile.mkdtemp(prefix="reenact-damage-")
@@ -143,7 +144,7 @@ def main(argv=None):
         shutil.rmtree(tmp, ignore_errors=True)
     per_kind = {k: {**v, "precision": v["tp"] / v["found"] if v["found"] else None,
                     "recall": v["tp"] / v["truth"] if v["truth"] else None} for k, v in total.items()}
-    out = {"video": a.video, "other_shot": a.other, "frames_per_trial": FRAMES, "trials": trials,
+    out = {"seed": a.seed, "video": a.video, "other_shot": a.other, "frames_per_trial": FRAMES, "trials": trials,
            "per_kind": per_kind, "jitter_reported_above_px": 2.0}
     os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
     with open(a.json + ".tmp", "w") as fh:

@@ -30,8 +30,9 @@ struct DamageOptions {
   // Duplicate: phase correlation sees all of the whitened spectrum agree, film grain included.
   // Two real consecutive frames share the picture but not the grain, so 1 - response is the
   // clip's noise floor there; a duplicate's is this fraction of the floor (median over the clip)
-  // or less. A still actor leaves the grain's share, so still frames stay above it. (Chosen from
-  // the gap in the distribution over video frames 127-520 of the old film, 0.03-0.04 of a 0.12 floor.)
+  // or less. A still actor leaves the grain's share, so still frames stay above it. (On the old
+  // film the annotated repeats lie at -0.05..0.25 of its 0.14 floor, one at 0.33; real frames
+  // whose static blocks the codec copied reach 0.19, which the `changed` test below rejects.)
   double duplicate_ratio = 0.3;
   // ...and nothing moved: a video codec copies the grain of static blocks from the frame before,
   // so a real frame in which only a small figure moves agrees almost as well as a repeat. A
@@ -57,8 +58,11 @@ struct DamageOptions {
   double ghost_ratio = 0.5;
   double ghost_min_mix = 0.2;
   // ...and the neighbours differ: their residual is at least this many times the clip's median
-  // residual of a consecutive pair (no ghost is judged where nothing moves).
-  double ghost_min_change = 0.5;
+  // residual of a consecutive pair (no ghost is judged where nothing moves). A real frame's own
+  // grain keeps its mix residual near 0.9 of the single ones, so a small change is still safe.
+  // (0.5 missed a third of the ghosts added to vtest.avi in bench/damage_inject.py seed 17, whose
+  // walkers move little at 10 fps; 0.25 chosen there, seed 2026 is the held-out check.)
+  double ghost_min_change = 0.25;
 
   // Splice: dissimilarity (1 - correlation of the flattened images) above the clip's median
   // plus splice_mads MADs and above splice_min; the frame starts a run that continues (the next
