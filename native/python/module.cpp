@@ -12,6 +12,7 @@ void wrap_collision(py::module_& m);
 void wrap_frames(py::module_& m);
 void wrap_align(py::module_& m);
 void wrap_track(py::module_& m);
+void wrap_damage(py::module_& m);
 
 PYBIND11_MODULE(_native, m) {
   m.doc() = "reenact native core: robot model and tracker";
@@ -25,4 +26,5 @@ PYBIND11_MODULE(_native, m) {
   wrap_frames(m);
   wrap_align(m);
   wrap_track(m);
+  wrap_damage(m);  // after wrap_track: it adds methods to Clip
 }
