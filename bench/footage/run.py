@@ -57,7 +57,7 @@ def joints_at(truth, frame):
     """The annotated joints at a frame as markers ({joint: [x, y]}; the 'occluded' list dropped:
     an artist places hidden joints by estimate too)."""
     return {j: [float(v[0]), float(v[1])] for j, v in truth["frames"][str(frame)].items()
-            if isinstance(v, list) and len(v) == 2}
+            if j != "occluded" and isinstance(v, list) and len(v) == 2}
 
 
 def box(points, pad_x, pad_y, size):
@@ -112,6 +112,10 @@ def run_clip(clip, out_dir, python, say=print):
             "model": {"height": float(clip.get("height_m", 1.75))},
             "markers": [{"frame": k, "joints": joints_at(truth, k)} for k in keys],
             "crop": auto_crop(truth, size), "settings": clip.get("settings", {})}
+    # markers only for the model's joints (an annotator's nose has no landmark to pull)
+    names = set(TJ.native_model(SH.validate(data, src=clip["truth_path"])["model"]).landmark_names)
+    for m in data["markers"]:
+        m["joints"] = {j: v for j, v in m["joints"].items() if j in names}
     shot = SH.validate(data, src=clip["truth_path"])
     t0 = time.perf_counter()
     shot["camera"], cam_report = TJ.estimate_camera(shot, size)
