@@ -1,5 +1,6 @@
 #include "reenact/detections.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace reenact {
@@ -101,6 +102,151 @@ double add_detection_rows(const Model& model, const Data& data, const Camera& ca
     g.noalias() += (w0 * wr) * P.transpose() * e;
   }
   return cost;
+}
+
+namespace {
+
+// The usable observations at one frame with the labels decided on `data`'s pose.
+std::vector<JointObservation> observations(const Model& model, const Data& data, const Camera& cam,
+                                           const std::vector<JointTrack2D>& dets, int frame, const TrackSettings& s,
+                                           std::vector<int>* which = nullptr, std::vector<int>* from = nullptr) {
+  const std::vector<int> src = resolve_detection_labels(model, data, cam, dets, frame, s);
+  std::vector<JointObservation> obs;
+  if (which) which->clear();
+  if (from) from->clear();
+  for (int t = 0; t < int(dets.size()); ++t) {
+    if (src[t] < 0) continue;
+    const JointTrack2D& o = dets[src[t]];
+    auto f = o.pixels.find(frame);
+    if (f == o.pixels.end()) continue;
+    auto c = o.confidence.find(frame);
+    const double wc = detection_confidence_weight(s, c == o.confidence.end() ? 1.0 : c->second);
+    if (wc <= 0) continue;
+    obs.push_back({dets[t].segment, dets[t].p_segment, f->second, wc * dets[t].weight});
+    if (which) which->push_back(t);
+    if (from) from->push_back(src[t]);
+  }
+  return obs;
+}
+
+std::vector<double> errors_px(const Data& data, const Camera& cam, const std::vector<JointObservation>& obs) {
+  std::vector<double> e;
+  for (const JointObservation& o : obs) {
+    const Vec3 pc = cam.cam_from_world * (data.world_from_segment[o.segment] * o.p_segment);
+    e.push_back(pc.z() <= 1e-3 ? 1e9
+                               : (Eigen::Vector2d(cam.f * pc.x() / pc.z() + cam.cx, cam.f * pc.y() / pc.z() + cam.cy) -
+                                  o.pixel)
+                                     .norm());
+  }
+  return e;
+}
+
+// Mean error with each capped at Tukey's cutoff: a few joints far off count (a median would
+// not see them), a network's miss counts no more than the cutoff.
+double capped_mean(const std::vector<double>& v, double cap) {
+  if (v.empty()) return -1;
+  double sum = 0;
+  for (double e : v) sum += std::min(e, cap);
+  return sum / v.size();
+}
+
+}  // namespace
+
+DetectionFit fit_to_detections(const Model& model, const Camera& cam, const Pose& start,
+                               const std::vector<JointTrack2D>& dets, int frame, const TrackSettings& s) {
+  DetectionFit out;
+  out.pose = start;
+  Data d(model);
+  forward_kinematics(model, d, start);
+  std::vector<JointObservation> obs = observations(model, d, cam, dets, frame, s);
+  if (int(obs.size()) < kMinFitDetections) return out;
+  AlignSettings as;
+  as.iterations = 30;
+  const double cutoff = kDetectionTukey * s.detection_sigma;
+  Pose q = start;
+  // Outliers (a joint put on something else) out by a cutoff shrinking to Tukey's, the labels
+  // decided again on each fit: a wide first cut does not drop good joints a pulled fit misses.
+  const double cuts[] = {4.0, 2.0, 1.0};
+  for (int pass = 0; pass < 4; ++pass) {
+    try {
+      q = align_to_2d(model, cam, start, obs, as).pose;
+    } catch (const std::invalid_argument&) {
+      return out;  // the start is behind the camera: nothing to fit from
+    }
+    forward_kinematics(model, d, q);
+    if (pass == 3 || !s.detection_robust) break;  // detection_robust = 0: every detection counts
+    std::vector<JointObservation> again = observations(model, d, cam, dets, frame, s), kept;
+    const std::vector<double> e = errors_px(d, cam, again);
+    for (std::size_t i = 0; i < again.size(); ++i)
+      if (e[i] <= cuts[pass] * cutoff) kept.push_back(again[i]);
+    if (int(kept.size()) < kMinFitDetections) break;
+    obs = std::move(kept);
+  }
+  out.pose = q;
+  out.used = int(obs.size());
+  out.error_px = capped_mean(errors_px(d, cam, obs), cutoff);
+  out.ok = true;
+  return out;
+}
+
+double detection_error_px(const Model& model, const Camera& cam, const Pose& pose,
+                          const std::vector<JointTrack2D>& dets, int frame, const TrackSettings& s) {
+  Data d(model);
+  forward_kinematics(model, d, pose);
+  const std::vector<JointObservation> obs = observations(model, d, cam, dets, frame, s);
+  if (int(obs.size()) < kMinFitDetections) return -1;
+  return capped_mean(errors_px(d, cam, obs), kDetectionTukey * s.detection_sigma);
+}
+
+std::vector<JointTrack2D> detections_offset_by_keyframes(const Model& model, const std::vector<JointTrack2D>& dets,
+                                                         int a, const Pose& Ka, const Camera& cam_a, int b,
+                                                         const Pose& Kb, const Camera& cam_b, const TrackSettings& s) {
+  const int n = int(dets.size());
+  std::vector<JointTrack2D> out = dets;
+  if (b - a < 2) return out;
+  // offs[k][t]: the offset of track t at keyframe k (a, b), when there is one
+  std::vector<Eigen::Vector2d> off[2];
+  std::vector<char> has[2];
+  Data d(model);
+  for (int k = 0; k < 2; ++k) {
+    const Camera& cam = k == 0 ? cam_a : cam_b;
+    const int frame = k == 0 ? a : b;
+    forward_kinematics(model, d, k == 0 ? Ka : Kb);
+    std::vector<int> which, from;
+    const std::vector<JointObservation> obs = observations(model, d, cam, dets, frame, s, &which, &from);
+    const std::vector<double> e = errors_px(d, cam, obs);
+    off[k].assign(n, Eigen::Vector2d::Zero());
+    has[k].assign(n, 0);
+    // the person's height in the image: the keyframe pose's landmarks, top to bottom
+    double y0 = 1e300, y1 = -1e300;
+    for (const JointTrack2D& t : dets) {
+      Eigen::Vector2d uv;
+      if (project(cam, d, t, uv)) y0 = std::min(y0, uv.y()), y1 = std::max(y1, uv.y());
+    }
+    const double cap = s.detection_offset_max * std::max(y1 - y0, 0.0);
+    for (std::size_t i = 0; i < obs.size(); ++i) {
+      if (!(e[i] <= cap)) continue;
+      Eigen::Vector2d uv;
+      if (!project(cam, d, dets[which[i]], uv)) continue;
+      // the offset belongs to the label the network gave (a pair it swapped at the keyframe:
+      // the partner's track)
+      const int t = from[i];
+      off[k][t] = uv - obs[i].pixel;
+      has[k][t] = 1;
+    }
+  }
+  for (int t = 0; t < n; ++t) {
+    if (!has[0][t] && !has[1][t]) continue;
+    for (auto& px : out[t].pixels) {
+      if (px.first <= a || px.first >= b) continue;
+      const double u = double(px.first - a) / (b - a);
+      const Eigen::Vector2d o = has[0][t] && has[1][t] ? Eigen::Vector2d((1 - u) * off[0][t] + u * off[1][t])
+                                : has[0][t]           ? off[0][t]
+                                                      : off[1][t];
+      px.second += o;
+    }
+  }
+  return out;
 }
 
 }  // namespace reenact

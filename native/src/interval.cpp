@@ -878,6 +878,38 @@ bool breaks_in_own_frames(const Interval& iv, const Iterate& q, const Pose* befo
   return false;
 }
 
+// Fusion start: with detections, each inner frame starts from its pose fitted to them (from the
+// keyframes' interpolation there), not from frame-to-frame tracking: at a low frame rate a
+// limb's step between frames is past what the image term can follow, the network's is not.
+bool detection_start(const Interval& iv) {
+  return iv.s.detection_start && !iv.in.detections.empty() && iv.M > 2;
+}
+
+std::vector<DetectionFit> fit_frames_to_detections(const Interval& iv, std::vector<Pose>& Q) {
+  std::vector<DetectionFit> fits(iv.M);
+  for (int i = 1; i + 1 < iv.M; ++i) {
+    fits[i] = fit_to_detections(iv.model(), iv.in.camera(iv.a + i), Q[i], iv.in.detections, iv.a + i, iv.s);
+    if (fits[i].ok) Q[i] = fits[i].pose;
+  }
+  return fits;
+}
+
+// Fusion check: a frame the joint solve left farther from the detections than its own fit by
+// more than detection_fallback_px (the image term pulled it onto something else) takes the fit,
+// frame by frame: the interval goes on. Returns the frames that fell back.
+std::vector<int> fall_back_to_fits(const Interval& iv, Iterate& q, const std::vector<DetectionFit>& fits) {
+  std::vector<int> frames;
+  for (int i = 1; i + 1 < iv.M; ++i) {
+    if (!fits[i].ok) continue;
+    const double e = detection_error_px(iv.model(), iv.in.camera(iv.a + i), q.Q[i], iv.in.detections, iv.a + i, iv.s);
+    if (e >= 0 && e <= fits[i].error_px + iv.s.detection_fallback_px) continue;
+    q.Q[i] = fits[i].pose;
+    q.conf[i] *= 0.5;
+    frames.push_back(iv.a + i);
+  }
+  return frames;
+}
+
 Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
                             const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
   tracker.set_pass(s.init_level, s.init_iterations);
@@ -888,7 +920,8 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
   const Interval iv{in, s, tracker, a, b, b - a + 1, Ka, Kb};
   Stretch fwd, bwd;
   std::string warning;
-  if (s.interval_start == IntervalStart::Track) {
+  const bool fused_start = detection_start(iv);
+  if (s.interval_start == IntervalStart::Track && !fused_start) {
     if (!run_starting_passes(iv, before_a, poll, fwd, bwd, warning)) return fwd;
   } else {
     fwd.first = a;
@@ -896,6 +929,8 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
   }
   Iterate q;
   q.Q = starting_poses(iv, fwd, bwd);
+  std::vector<DetectionFit> fits;
+  if (fused_start) fits = fit_frames_to_detections(iv, q.Q);
   q.data.assign(iv.M, Data(*in.model));
   q.resid.assign(iv.M, 0.0);
   q.conf.assign(iv.M, 1.0);
@@ -907,7 +942,15 @@ Stretch solve_interval_from(const TrackInput& in, const TrackSettings& s, FrameT
   }
   if (!warning.empty() && !agrees_with_tracked(iv, q, fwd, bwd)) return fwd;
   Stretch broken;
-  if (breaks_in_own_frames(iv, q, before_a, poll, broken)) return broken;
+  if (!fused_start && breaks_in_own_frames(iv, q, before_a, poll, broken)) return broken;
+  if (fused_start) {
+    const std::vector<int> back = fall_back_to_fits(iv, q, fits);
+    if (!back.empty()) {
+      warning = "the interval solve ended far from the detections at";
+      for (std::size_t k = 0; k < back.size(); ++k) warning += (k ? ", frame " : " frame ") + std::to_string(back[k]);
+      warning += "; fitted to them there instead";
+    }
+  }
   Stretch out;
   out.first = a;
   out.warning = warning;
@@ -939,6 +982,8 @@ Stretch fall_back_to_interpolation(const TrackInput& in, const TrackSettings& s,
 // Auto start: both starts solved, the one whose frames agree better with the images kept.
 Stretch solve_interval_chosen(const TrackInput& in, const TrackSettings& s, FrameTracker& tracker, int a, int b,
                               const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
+  if (s.detection_start && !in.detections.empty() && b - a > 1)  // one start: the detections' fits
+    return solve_interval_from(in, s, tracker, a, b, Ka, Kb, before_a, poll);
   if (s.interval_start == IntervalStart::Track)
     return fall_back_to_interpolation(in, s, tracker, a, b, Ka, Kb, before_a, poll,
                                       solve_interval_from(in, s, tracker, a, b, Ka, Kb, before_a, poll));
@@ -977,6 +1022,12 @@ Stretch solve_interval_full(const TrackInput& in, const TrackSettings& given, Fr
                             const Pose& Ka, const Pose& Kb, const Pose* before_a, const ProgressFn& poll) {
   const TrackSettings s = with_keyframe_step_limit(given, Ka, Kb, a, b);
   try {
+    if (s.detection_keyframe_offsets && !in.detections.empty()) {
+      TrackInput fused = in;  // the detections with the network's offsets at Ka and Kb taken out
+      fused.detections = detections_offset_by_keyframes(*in.model, in.detections, a, Ka, in.camera(a), b, Kb,
+                                                        in.camera(b), s);
+      return solve_interval_chosen(fused, s, tracker, a, b, Ka, Kb, before_a, poll);
+    }
     return solve_interval_chosen(in, s, tracker, a, b, Ka, Kb, before_a, poll);
   } catch (const std::exception& e) {  // a frame the joint solve could not read: the interval stops
     Stretch st = keyframe_stretch(a, Ka);

@@ -111,13 +111,34 @@ Stretch track_sequence(const TrackInput& in, const TrackSettings& s, FrameTracke
       st.read_error = true;
       break;
     }
-    const std::string why = divergence(model, s, reach, in.camera(g), seen, poses.back(), est);
+    std::string why = divergence(model, s, reach, in.camera(g), seen, poses.back(), est);
+    bool fitted = false;
+    if (s.detection_start && !in.detections.empty()) {
+      // Fusion: a frame that diverged, or that ended far from the detections, takes its pose
+      // fitted to them (from the previous frame's), and tracking goes on from there.
+      const double e = why.empty() ? detection_error_px(model, in.camera(g), est.pose, in.detections, g, s) : -1;
+      if (!why.empty() || e >= 0) {
+        const DetectionFit fit = fit_to_detections(model, in.camera(g), poses.back(), in.detections, g, s);
+        if (fit.ok && (why.empty() ? fit.error_px + s.detection_fallback_px < e
+                                   : fit.error_px <= 2 * s.detection_fallback_px + kDetectionTukey * s.detection_sigma)) {
+          if (st.warning.empty())
+            st.warning = (why.empty() ? "frame " + std::to_string(g) + " ended far from the detections"
+                                      : "tracking diverged at frame " + std::to_string(g) + ": " + why) +
+                         "; the pose was fitted to the detections there and tracking went on";
+          est.qdot = difference(model, poses.back(), fit.pose);
+          est.pose = fit.pose;
+          est.confidence *= 0.5;
+          why.clear();
+          fitted = true;
+        }
+      }
+    }
     if (!why.empty()) {
       st.failed_frame = g;
       st.error = "tracking diverged at frame " + std::to_string(g) + ": " + why;
       break;
     }
-    seen.push_back(est.residual);
+    if (!fitted) seen.push_back(est.residual);  // a fitted frame's image residual is no reference
     prev_pose = poses.back();
     have_prev = true;
     poses.push_back(est.pose);

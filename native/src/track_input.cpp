@@ -107,6 +107,22 @@ std::vector<SettingField> make_fields() {
                                 "1: Tukey loss on the detections' pixel error (outliers rejected); 0: plain quadratic");
   robust.hi = 1;
   f.push_back(robust);
+  SettingField offsets = integer("detection_keyframe_offsets", &S::detection_keyframe_offsets, 0,
+                                 "1: over an interval, the detections corrected by their offsets from the keyframe "
+                                 "poses at both ends, interpolated (the network's joint convention and bias out)");
+  offsets.hi = 1;
+  f.push_back(offsets);
+  f.push_back(at_least("detection_offset_max", &S::detection_offset_max, 0,
+                       "...an offset above this fraction of the person's height in the image is a miss at "
+                       "the keyframe and not used"));
+  SettingField dstart = integer("detection_start", &S::detection_start, 0,
+                                "1: with detections, the interval solve starts from each frame's pose fitted to "
+                                "them (no frame-to-frame passes) and a frame ending far from them falls back to "
+                                "that fit, frame by frame");
+  dstart.hi = 1;
+  f.push_back(dstart);
+  f.push_back(at_least("detection_fallback_px", &S::detection_fallback_px, 0,
+                       "...far: its median detection error (pixels) above the fit's by more than this"));
   f.push_back(positive("divergence_factor", &S::divergence_factor,
                        "divergence: a residual above this multiple of the running median (and above 0.08)"));
   f.push_back(positive("max_root_step", &S::max_root_step,

@@ -172,3 +172,73 @@ TEST(detection, fused_beats_tracker_alone_and_the_detections_and_rejects_outlier
     EXPECT_TRUE(!plain_ok || o_plain > 1.5 * o_fused) << o_plain << " vs " << o_fused;
   }
 }
+
+// A network's steady bias (its joint convention is not the model's: every joint a few pixels
+// off the same way): taken out by the detections' offsets at the interval's keyframes.
+TEST(detection, offsets_at_the_keyframes_take_out_the_networks_bias) {
+  Fixture fx;
+  Clip clip(render_clip(temp_dir("detection_bias"), fx.m, fx.truth, {fx.cam}, 0.015));
+  for (JointTrack2D& d : fx.dets)
+    for (auto& p : d.pixels) p.second += Eigen::Vector2d(7.0, -5.0);
+  double err[2];
+  for (int on = 0; on < 2; ++on) {
+    TrackInput in;
+    in.model = &fx.m;
+    in.clip = &clip;
+    in.cameras = {fx.cam};
+    in.keyframes[0] = fx.truth[0];
+    in.keyframes[Fixture::F - 1] = fx.truth[Fixture::F - 1];
+    in.detections = fx.dets;
+    TrackSettings s;
+    s.detection_weight = 300;
+    s.detection_keyframe_offsets = on;
+    const TrackResult r = track(in, s);
+    ASSERT_EQ(r.status, TrackStatus::Ok) << r.error;
+    err[on] = fx.mean_error(r);
+  }
+  std::printf("biased detections: fused %.2f px without the keyframe offsets, %.2f px with them\n", err[0], err[1]);
+  EXPECT_LT(err[1], 0.7 * err[0]);
+}
+
+// A blank frame (a splice, a missing frame of old film) leaves the image term nothing to follow;
+// with detections that frame is fitted to them and tracking goes on, frame by frame.
+TEST(detection, a_frame_the_image_cannot_follow_falls_back_to_the_detections) {
+  const Fixture fx;
+  const std::string dir = temp_dir("detection_blank");
+  render_clip(dir, fx.m, fx.truth, {fx.cam}, 0.015);
+  const int blank = 9;
+  write_pgm(frame_path(dir, blank), cv::Mat(fx.cam.height, fx.cam.width, CV_32F, cv::Scalar(0.3)));
+  Clip clip(dir + "/frame_%04d.pgm");
+  double at_blank[2], after[2];
+  bool ok[2];
+  for (int fallback = 0; fallback < 2; ++fallback) {
+    TrackInput in;
+    in.model = &fx.m;
+    in.clip = &clip;
+    in.cameras = {fx.cam};
+    in.keyframes[0] = fx.truth[0];
+    in.last_frame = Fixture::F - 1;
+    in.detections = fx.dets;
+    TrackSettings s;
+    s.detection_weight = 300;
+    s.detection_fallback_px = 3;
+    s.detection_start = fallback;
+    const TrackResult r = track(in, s);
+    ok[fallback] = r.status == TrackStatus::Ok && r.frames_done == Fixture::F;
+    at_blank[fallback] = r.solved[blank] ? fx.error_at(r, blank) : 1e9;
+    after[fallback] = 0;
+    for (int t = blank + 1; t < Fixture::F; ++t) after[fallback] += r.solved[t] ? fx.error_at(r, t) : 1e9;
+    after[fallback] /= Fixture::F - blank - 1;
+    std::printf("blank frame %d, fallback %s: %s %s, %d of %d frames; error at the blank frame %.2f px, after "
+                "it %.2f px\n", blank, fallback ? "on" : "off", status_name(r.status), r.error.c_str(), r.frames_done,
+                Fixture::F, at_blank[fallback], after[fallback]);
+    if (fallback) {
+      ASSERT_FALSE(r.warnings.empty());
+      EXPECT_NE(r.warnings[0].find("fitted to the detections"), std::string::npos) << r.warnings[0];
+    }
+  }
+  EXPECT_TRUE(ok[1]);
+  EXPECT_LT(at_blank[1], 6.0);
+  EXPECT_LT(at_blank[1], 0.5 * at_blank[0]);
+  EXPECT_LT(after[1], 0.8 * fx.detector_error() + 1.0);
+}

@@ -5,6 +5,7 @@
 // back, or dropped when it cannot tell, frame by frame.
 #pragma once
 
+#include "reenact/align.hpp"
 #include "reenact/camera.hpp"
 #include "reenact/kinematics.hpp"
 #include "reenact/robust_loss.hpp"
@@ -42,5 +43,34 @@ std::vector<int> resolve_detection_labels(const Model& model, const Data& data, 
 double add_detection_rows(const Model& model, const Data& data, const Camera& level_cam, double level_scale,
                           const std::vector<JointTrack2D>& dets, const std::vector<int>& source, int frame,
                           const TrackSettings& s, double unit, MatX& H, VecX& g);
+
+// The pose that best explains the confident detections at one frame, from `start` (labels
+// decided there): align_to_2d (the prior toward `start` resolves depth), then the detections
+// beyond Tukey's cutoff dropped and the labels decided again on the fit, once. `cam`: the
+// level-0 camera. ok = false when fewer than kMinFitDetections are usable.
+constexpr int kMinFitDetections = 6;
+struct DetectionFit {
+  Pose pose;
+  double error_px = 0;  // mean reprojection error of the detections used, each capped at Tukey's cutoff
+  int used = 0;
+  bool ok = false;
+};
+DetectionFit fit_to_detections(const Model& model, const Camera& cam, const Pose& start,
+                               const std::vector<JointTrack2D>& dets, int frame, const TrackSettings& s);
+
+// Mean level-0 pixel error of a pose against the confident detections (labels decided on the
+// pose), each capped at Tukey's cutoff; -1 when fewer than kMinFitDetections are usable.
+double detection_error_px(const Model& model, const Camera& cam, const Pose& pose,
+                          const std::vector<JointTrack2D>& dets, int frame, const TrackSettings& s);
+
+// The detections over an interval [a, b] between keyframes Ka and Kb corrected by their offsets
+// at the keyframes: per joint, offset = the keyframe pose's projection - the detection there,
+// interpolated linearly in time (one keyframe's offset held when the other has none; an offset
+// above detection_offset_max x the person's height in the image is a miss there, not used). A network's own joint convention
+// (its hip is not the model's hip) and its steady bias on this person then no longer pull the
+// pose off what the artist aligned.
+std::vector<JointTrack2D> detections_offset_by_keyframes(const Model& model, const std::vector<JointTrack2D>& dets,
+                                                         int a, const Pose& Ka, const Camera& cam_a, int b,
+                                                         const Pose& Kb, const Camera& cam_b, const TrackSettings& s);
 
 }  // namespace reenact

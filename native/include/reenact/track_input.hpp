@@ -63,6 +63,16 @@ struct TrackSettings {
   double detection_sigma = 3.0;
   double detection_min_confidence = 0.3;
   int detection_robust = 1;
+  // ...corrected by their offsets at the interval's keyframes (detections.hpp); an offset above
+  // this fraction of the person's height in the image is a miss at the keyframe, not a bias
+  int detection_keyframe_offsets = 1;
+  double detection_offset_max = 0.25;
+  // ...with detections the interval solve starts from each frame's pose fitted to them (from the
+  // keyframes' interpolation; no frame-to-frame passes), and a solved frame (or a tracked one
+  // past the keyframes) that ends farther than detection_fallback_px from them than its fit falls
+  // back to the fit, frame by frame, instead of ending the interval
+  int detection_start = 1;
+  double detection_fallback_px = 8.0;
   // divergence
   double divergence_factor = 6.0;
   double max_root_step = 0.5;
