@@ -5,6 +5,7 @@ Each kind lives in its own module with `add_arguments(parser)` and `run(args)`:
   model             -> bench_model.py (robot model, issue 3)
   modify            -> bench_modify.py (motion modification, issue 8)
   footage           -> footage/run.py (real clips against hand-annotated joints, issue 17)
+  footage-tune      -> footage/tune.py (the fusion settings chosen on the tuning frames only)
 """
 import importlib
 
@@ -18,6 +19,8 @@ KINDS = {
                "motion modification: warping, avoid/chase, foot slide before/after (issue 8)"),
     "footage": ("footage.cli", "add_arguments", "run",
                 "real clips against hand-annotated joints: interpolation, detector, fusion, tracker"),
+    "footage-tune": ("footage.tune", "add_arguments", "run",
+                     "the fusion settings swept on the footage truth's tuning frames only"),
 }
 
 

@@ -98,7 +98,10 @@ def project_frames(shot, frames):
     return out
 
 
-def run_clip(clip, out_dir, python, say=print):
+def prepare_clip(clip, out_dir, python, say=print):
+    """Everything a clip's methods share: the truth, the shot with its keyframes aligned and its
+    camera estimated, the detections (the detector run, or its cache) and the three methods
+    that need no tracking (interp, detector, trivial_fusion)."""
     truth = read_truth(clip["truth_path"])
     video = truth["video"]
     if not os.path.isfile(video):
@@ -125,7 +128,7 @@ def run_clip(clip, out_dir, python, say=print):
     say(f"{clip['name']}: camera f={cam_report['focal_px']:.0f} px, {cam_report['height_m']:.2f} m high, "
         f"tilt {cam_report['tilt_deg']:.1f} deg; keyframes {keys}; crop {shot['crop']}")
 
-    pred, timing, status = {}, {}, {}
+    pred, timing = {}, {}
     pred["interp"] = project_frames(shot, TJ.interpolate_keyframes(key_poses, a, b))
 
     roi = clip.get("detect_roi")
@@ -149,35 +152,131 @@ def run_clip(clip, out_dir, python, say=print):
     det_xy = {int(f): {j: v[:2] for j, v in js.items()} for f, js in det["frames"].items()}
     pred["detector"] = det_xy
     pred["trivial_fusion"] = scoring.trivial_fusion(det_xy, {k: joints_at(truth, k) for k in keys}, frames)
+    return {"clip": clip, "truth": truth, "video": video, "frames": frames, "range": (a, b), "size": size,
+            "keys": keys, "shot": shot, "cam_report": cam_report, "setup_s": setup_s, "det": det,
+            "pred": pred, "timing": timing, "roi": roi}
 
-    for name, extra in (("tracker", {}), ("fused", {"keypoints": det})):
-        t0 = time.perf_counter()
-        res = TJ.track(dict(shot, **extra), (a, b))
-        dt = time.perf_counter() - t0
+
+def track_method(ctx, name, tracker_settings=None, video_range=None, say=print):
+    """One tracked method over the clip (or `video_range`): 'tracker' (no detections) or 'fused'.
+    `tracker_settings` override the shot's native tracker settings (the tuning sweep). Returns
+    (predictions {frame: joints_2d}, status, seconds)."""
+    shot = ctx["shot"]
+    if tracker_settings:
+        st = dict(shot["settings"])
+        st["tracker"] = dict(st.get("tracker", {}), **tracker_settings)
+        shot = dict(shot, settings=st)
+    if name == "fused":
+        shot = dict(shot, keypoints=ctx["det"])
+    a, b = video_range or ctx["range"]
+    t0 = time.perf_counter()
+    res = TJ.track(shot, (a, b))
+    dt = time.perf_counter() - t0
+    pred = {fr["frame"]: fr["joints_2d"] for fr in res["frames"]}
+    status = {"status": res["status"], "error": res["error"], "warnings": res["warnings"],
+              "unsolved_frames": [f for f in range(a, b + 1) if f not in pred]}
+    say(f"{ctx['clip']['name']}: {name} {res['status']} in {dt:.1f} s"
+        + (f" ({len(status['unsolved_frames'])} frames unsolved)" if status["unsolved_frames"] else ""))
+    return pred, status, dt
+
+
+def contacts_from_detections(det, a, b, height_px, still=0.03, min_frames=3, min_conf=0.5, floor_px=2.5):
+    """Foot plants an artist would mark from the footage alone: runs of at least `min_frames`
+    frames where a detected ankle stays within `still` x the person's height (at least
+    `floor_px`, the network's jitter on a small figure) of where the run began (the network's
+    confident ankles; no truth, no tracker). Shot constraints (type foot_plant, Blender frames)."""
+    out = []
+    tol = max(still * height_px, floor_px)
+    for side in ("left", "right"):
+        run = []
+        for f in range(a, b + 2):
+            p = (det["frames"].get(str(f)) or {}).get(f"{side}_ankle") if f <= b else None
+            ok = p is not None and p[2] >= min_conf
+            if ok and run and math.hypot(p[0] - run[0][1][0], p[1] - run[0][1][1]) <= tol:
+                run.append((f, p))
+                continue
+            if len(run) >= min_frames:
+                out.append({"type": "foot_plant", "segment": f"{side}_foot", "frames": [run[0][0], run[-1][0]]})
+            run = [(f, p)] if ok else []
+    return out
+
+
+def foot_slide(result, shot, constraints):
+    """The largest 3D drift (m) of a planted ankle from where its plant began, per constraint,
+    in the tracked result (what "no foot sliding on constrained contacts" measures)."""
+    model = TJ.native_model(shot["model"])
+    n = TJ._n()
+    by_frame = {fr["frame"]: fr for fr in result["frames"]}
+    slides = []
+    for c in constraints:
+        joint = c["segment"].replace("_foot", "_ankle")
+        pts = []
+        for f in range(c["frames"][0], c["frames"][1] + 1):
+            if f not in by_frame:
+                continue
+            names, P = n.joint_positions(model, TJ.to_native_pose(model, by_frame[f]))
+            pts.append(np.asarray(P, float)[list(names).index(joint)])
+        if len(pts) >= 2:
+            slides.append(float(max(np.linalg.norm(np.asarray(pts) - pts[0], axis=1))))
+    return slides
+
+
+def track_without_keyframes(ctx, say=print):
+    """The no-keyframe column: no markers, no keyframe, no camera; the camera estimated from the
+    detections, the first frame aligned from them (align_2d with the pose prior), the rest
+    tracked with them, foot plants from the detections as scene constraints."""
+    a, b = ctx["range"]
+    h = float(np.median([scoring.height_px(ctx["truth"]["frames"][str(f)]) for f in ctx["frames"]]))
+    plants = contacts_from_detections(ctx["det"], a, b, h)
+    shot = dict(ctx["shot"], camera=None, keyframes=[], markers=[], keypoints=ctx["det"],
+                constraints=list(ctx["shot"].get("constraints") or []) + plants)
+    shot = SH.validate(shot, src=ctx["clip"]["truth_path"])
+    t0 = time.perf_counter()
+    try:
+        res = TJ.track(shot, (a, b))
+    except (ValueError, ReenactError) as exc:
+        say(f"{ctx['clip']['name']}: without keyframes: {exc}")
+        return {}, {"status": "failed", "error": str(exc), "warnings": [],
+                    "unsolved_frames": list(range(a, b + 1))}, time.perf_counter() - t0, plants, []
+    dt = time.perf_counter() - t0
+    pred = {fr["frame"]: fr["joints_2d"] for fr in res["frames"]}
+    status = {"status": res["status"], "error": res["error"], "warnings": res["warnings"],
+              "unsolved_frames": [f for f in range(a, b + 1) if f not in pred]}
+    slides = foot_slide(res, dict(shot, camera=res["camera"]), plants)
+    say(f"{ctx['clip']['name']}: without keyframes {res['status']} in {dt:.1f} s; {len(plants)} foot plants, "
+        f"largest slide {max(slides, default=0) * 100:.1f} cm")
+    return pred, status, dt, plants, slides
+
+
+def run_clip(clip, out_dir, python, say=print):
+    ctx = prepare_clip(clip, out_dir, python, say)
+    truth, shot, keys, frames = ctx["truth"], ctx["shot"], ctx["keys"], ctx["frames"]
+    a, b = ctx["range"]
+    pred, timing, status = ctx["pred"], ctx["timing"], {}
+    for name in ("tracker", "fused"):
+        pred[name], status[name], dt = track_method(ctx, name, say=say)
         timing[f"{name}_fps"] = (b - a + 1) / dt
-        pred[name] = {fr["frame"]: fr["joints_2d"] for fr in res["frames"]}
-        status[name] = {"status": res["status"], "error": res["error"], "warnings": res["warnings"],
-                        "unsolved_frames": [f for f in range(a, b + 1) if f not in pred[name]]}
-        say(f"{clip['name']}: {name} {res['status']} in {dt:.1f} s"
-            + (f" ({len(status[name]['unsolved_frames'])} frames unsolved)" if status[name]["unsolved_frames"] else ""))
+    timing["fused_cost_ratio"] = timing["tracker_fps"] / timing["fused_fps"]
+    pred["nokey_fused"], status["nokey_fused"], dt, plants, slides = track_without_keyframes(ctx, say)
+    timing["nokey_fused_fps"] = (b - a + 1) / dt
 
-    row = {"name": clip["name"], "video": video, "frames_scored": scoring.truth_frames(truth, "judge"),
+    row = {"name": clip["name"], "video": ctx["video"], "frames_scored": scoring.truth_frames(truth, "judge"),
            "tuning_frames": scoring.truth_frames(truth, "tuning"), "keyframes": keys,
            "keyframe_spacing_s": float(np.mean(np.diff(keys))) / float(shot["fps"]) if len(keys) > 1 else None,
-           "fps": float(shot["fps"]), "resolution": list(size), "crop": shot["crop"],
+           "fps": float(shot["fps"]), "resolution": list(ctx["size"]), "crop": shot["crop"],
            "height_px": float(np.median([scoring.height_px(truth["frames"][str(f)]) for f in frames])),
-           "camera_estimate": cam_report, "setup_s": setup_s, "status": status,
-           "detector": det.get("detector"), "detect_roi": roi}
+           "camera_estimate": ctx["cam_report"], "setup_s": ctx["setup_s"], "status": status,
+           "detector": ctx["det"].get("detector"), "detect_roi": ctx["roi"]}
     row.update(timing)
-    for m in METHODS:
+    row["nokey_foot_plants"] = plants
+    row["nokey_foot_slide_m"] = slides
+    row["nokey_foot_slide_max_m"] = max(slides, default=None)
+    for m in METHODS + ("nokey_fused",):
         for role in ("judge", "tuning"):
             s = scoring.score(pred[m], truth, role)
             tag = "" if role == "judge" else "_tuning"
             for k, v in s.items():
                 row[f"{m}{tag}_{k}"] = v
-            if role == "judge":
-                for k in ("px_median", "px_mean", "px_p90", "pct_height_median"):
-                    row[f"{m}_{k}"] = s.get(k)
     # the issue's names: *_px_median etc. per method, and fused_pct_height_median
     row["unsolved_frames"] = {m: status[m]["unsolved_frames"] for m in status}
     return row
@@ -200,7 +299,7 @@ def run(args, say=print):
         rows.append(run_clip(c, out_dir, python, say))
         lines = [f"  {m:15s} median {rows[-1][f'{m}_px_median']:.2f} px  mean {rows[-1][f'{m}_px_mean']:.2f}"
                  f"  p90 {rows[-1][f'{m}_px_p90']:.2f}  ({rows[-1][f'{m}_pct_height_median']:.2f} % height)"
-                 for m in METHODS if rows[-1].get(f"{m}_px_median") is not None]
+                 for m in METHODS + ("nokey_fused",) if rows[-1].get(f"{m}_px_median") is not None]
         say("\n".join(lines))
     result = {"benchmark": "footage", "clips": rows,
               "holdout": "scored on each truth file's judged frames (never keyframes, never tuning "

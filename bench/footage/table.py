@@ -6,7 +6,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "..", "results", "footage.json")
-METHODS = ("interp", "detector", "trivial_fusion", "tracker", "fused")
+METHODS = ("interp", "detector", "trivial_fusion", "tracker", "fused", "nokey_fused")
 BEGIN, END = "<!-- footage-table:begin -->", "<!-- footage-table:end -->"
 
 
@@ -14,8 +14,9 @@ def table(path=RESULTS):
     with open(path) as f:
         data = json.load(f)
     rows = ["| clip | fps | keyframes | " + " | ".join(f"{m} median / mean / p90 px (n, missing)" for m in METHODS)
-            + " | fused % height | unsolved (tracker / fused) | fps detector / tracker / fused |",
-            "|---|---|---|" + "---|" * len(METHODS) + "---|---|---|"]
+            + " | fused % height | unsolved (tracker / fused / no-key) | fps detector / tracker / fused"
+            " (fused cost) | no-key foot plants, largest slide cm |",
+            "|---|---|---|" + "---|" * len(METHODS) + "---|---|---|---|"]
     for c in data["clips"]:
         cells = []
         for m in METHODS:
@@ -26,9 +27,14 @@ def table(path=RESULTS):
                          f"({c.get(f'{m}_n', '?')}, {c.get(f'{m}_missing', 0)})")
         un = c.get("unsolved_frames", {})
         fps = " / ".join("—" if c.get(k) is None else f"{c[k]:.1f}" for k in ("detector_fps", "tracker_fps", "fused_fps"))
+        if c.get("fused_cost_ratio") is not None:
+            fps += f" ({c['fused_cost_ratio']:.2f}x)"
+        slide = c.get("nokey_foot_slide_max_m")
+        feet = f"{len(c.get('nokey_foot_plants') or [])}, " + ("—" if slide is None else f"{slide * 100:.1f}")
         rows.append(f"| {c['name']} | {c['fps']:.0f} | {', '.join(map(str, c['keyframes']))} | " + " | ".join(cells)
                     + f" | {c.get('fused_pct_height_median', float('nan')):.1f} | "
-                    f"{len(un.get('tracker', []))} / {len(un.get('fused', []))} | {fps} |")
+                    f"{len(un.get('tracker', []))} / {len(un.get('fused', []))} / {len(un.get('nokey_fused', []))} | "
+                    f"{fps} | {feet} |")
     return "\n".join(rows)
 
 
