@@ -61,7 +61,8 @@ struct TrackSettings {
   // 2D detections (a keypoint network): robust, confidence-weighted, left/right swaps undone
   double detection_weight = 10.0;
   double detection_sigma = 3.0;
-  double detection_min_confidence = 0.3;
+  double detection_min_confidence = 0.2;  // chosen on the footage truth's tuning frames
+                                          // (bench/results/footage_tuning.json), as are the others
   int detection_robust = 1;
   // ...corrected by their offsets at the interval's keyframes (detections.hpp); an offset above
   // this fraction of the person's height in the image is a miss at the keyframe, not a bias
@@ -72,7 +73,7 @@ struct TrackSettings {
   // past the keyframes) that ends farther than detection_fallback_px from them than its fit falls
   // back to the fit, frame by frame, instead of ending the interval
   int detection_start = 1;
-  double detection_fallback_px = 8.0;
+  double detection_fallback_px = 4.0;
   // divergence
   double divergence_factor = 6.0;
   double max_root_step = 0.5;
