@@ -190,7 +190,8 @@ def contacts_from_detections(det, a, b, height_px, still=0.03, min_frames=3, min
     for side in ("left", "right"):
         run = []
         for f in range(a, b + 2):
-            p = (det["frames"].get(str(f)) or {}).get(f"{side}_ankle") if f <= b else None
+            at = det["frames"].get(f, det["frames"].get(str(f))) if f <= b else None  # int or JSON keys
+            p = (at or {}).get(f"{side}_ankle")
             ok = p is not None and p[2] >= min_conf
             if ok and run and math.hypot(p[0] - run[0][1][0], p[1] - run[0][1][1]) <= tol:
                 run.append((f, p))

@@ -35,6 +35,28 @@ def table(path=RESULTS):
                     + f" | {c.get('fused_pct_height_median', float('nan')):.1f} | "
                     f"{len(un.get('tracker', []))} / {len(un.get('fused', []))} / {len(un.get('nokey_fused', []))} | "
                     f"{fps} | {feet} |")
+    rows += ["", "Issue 17's targets per clip, from the same JSON (fused median over interp, over detector; "
+             "below trivial fusion; % of height; not worse than the tracker alone; no-keyframe fused over "
+             "detector alone; fused cost over the tracker's):", "",
+             "| clip | fused / interp (≤ 0.5) | fused / detector (≤ 0.6) | fused < trivial | fused % height (≤ 2.5) "
+             "| fused ≤ tracker | no-key fused / detector (≤ 1) | fused cost (≤ 1.5×) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for c in data["clips"]:
+        f = c.get("fused_px_median")
+        if f is None:
+            continue
+
+        def ratio(m, lim):
+            v = c.get(f"{m}_px_median")
+            return "—" if not v else f"{f / v:.2f} {'yes' if f / v <= lim else 'no'}"
+        nk, det = c.get("nokey_fused_px_median"), c.get("detector_px_median")
+        cost = c.get("fused_cost_ratio")
+        rows.append(f"| {c['name']} | {ratio('interp', 0.5)} | {ratio('detector', 0.6)} | "
+                    f"{'yes' if f < c['trivial_fusion_px_median'] else 'no'} | "
+                    f"{c['fused_pct_height_median']:.2f} {'yes' if c['fused_pct_height_median'] <= 2.5 else 'no'} | "
+                    f"{'yes' if f <= c['tracker_px_median'] else 'no'} | "
+                    + ("—" if nk is None or not det else f"{nk / det:.2f} {'yes' if nk <= det else 'no'}") + " | "
+                    + ("—" if cost is None else f"{cost:.2f}× {'yes' if cost <= 1.5 else 'no'}") + " |")
     return "\n".join(rows)
 
 
