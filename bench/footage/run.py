@@ -232,9 +232,14 @@ def track_without_keyframes(ctx, say=print):
     shot = dict(ctx["shot"], camera=None, keyframes=[], markers=[], keypoints=ctx["det"],
                 constraints=list(ctx["shot"].get("constraints") or []) + plants)
     shot = SH.validate(shot, src=ctx["clip"]["truth_path"])
+    # the run starts at the first frame the detector sees the person well enough to align
+    names = TJ.native_model(shot["model"]).landmark_names
+    min_conf = float(TJ.native_settings(shot["settings"])["detection_min_confidence"])
+    first = next((f for f in range(a, b + 1)
+                  if len(TJ.confident_joints(ctx["det"], f, names, min_conf)) >= TJ.MIN_ALIGN_MARKERS), a)
     t0 = time.perf_counter()
     try:
-        res = TJ.track(shot, (a, b))
+        res = TJ.track(shot, (first, b))
     except (ValueError, ReenactError) as exc:
         say(f"{ctx['clip']['name']}: without keyframes: {exc}")
         return {}, {"status": "failed", "error": str(exc), "warnings": [],
