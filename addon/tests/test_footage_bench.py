@@ -40,4 +40,4 @@ def test_foot_plants_come_from_an_ankle_the_detector_sees_still():
         frames[str(f)] = {"left_ankle": left, "right_ankle": right}
     frames["10"]["left_ankle"][2] = 0.1
     plants = R.contacts_from_detections({"frames": frames}, 1, 12, 100.0)
-    assert plants == [{"type": "foot_plant", "segment": "left_foot", "frames": [3, 7]}]
+    assert plants == [{"type": "foot_plant", "segment": "foot.L", "frames": [3, 7]}]

@@ -197,7 +197,7 @@ def contacts_from_detections(det, a, b, height_px, still=0.03, min_frames=3, min
                 run.append((f, p))
                 continue
             if len(run) >= min_frames:
-                out.append({"type": "foot_plant", "segment": f"{side}_foot", "frames": [run[0][0], run[-1][0]]})
+                out.append({"type": "foot_plant", "segment": f"foot.{side[0].upper()}", "frames": [run[0][0], run[-1][0]]})
             run = [(f, p)] if ok else []
     return out
 
@@ -210,7 +210,7 @@ def foot_slide(result, shot, constraints):
     by_frame = {fr["frame"]: fr for fr in result["frames"]}
     slides = []
     for c in constraints:
-        joint = c["segment"].replace("_foot", "_ankle")
+        joint = {"foot.L": "left_ankle", "foot.R": "right_ankle"}[c["segment"]]
         pts = []
         for f in range(c["frames"][0], c["frames"][1] + 1):
             if f not in by_frame:
