@@ -3,21 +3,28 @@
 
     python3 bench/make_tables.py            # markdown to stdout
     python3 bench/make_tables.py --write    # rewrite README.md between the bench-table markers
+                                            # and the command list between the bench-commands ones
 
 One table per conditions (artist, oracle; a JSON without "conditions" predates issue 15 and is
 oracle), a row per `bench synthetic` result: median / mean / p90 px and world / pelvis-aligned
 MPJPE mm per mode (full tracker, paper mode, interpolation), the ratios of the full tracker to
 interpolation, and which modes diverged or held frames. Sweeps (JSON with "rows") get a table each.
+The command list is bench/manifest.toml's runs (`./reenact bench rerun` runs the same list).
 """
 import argparse
 import glob
 import json
 import os
+import shlex
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
+sys.path[:0] = [ROOT, os.path.join(ROOT, "addon")]  # run as a script: bench.rerun reads the manifest
+
+from bench.rerun import command, load_manifest  # noqa: E402
 BEGIN, END = "<!-- bench-table:begin -->", "<!-- bench-table:end -->"
+CMD_BEGIN, CMD_END = "<!-- bench-commands:begin -->", "<!-- bench-commands:end -->"
 MODES = (("tracker", "full"), ("paper", "paper"), ("interp", "interp"))
 
 
@@ -152,14 +159,23 @@ def tables(results_dir):
     return "\n".join(out).rstrip() + "\n"
 
 
+def commands():
+    """The manifest's runs as shell commands, in a code block."""
+    return "```\n" + "".join(shlex.join(command(r)) + "\n" for r in load_manifest()) + "```\n"
+
+
+def _replace_block(text, begin, end, body, readme):
+    if begin not in text or end not in text:
+        raise SystemExit(f"{readme}: no {begin} ... {end} block to rewrite")
+    a = text.index(begin) + len(begin)
+    return text[:a] + "\n" + body + text[text.index(end):]
+
+
 def write_readme(readme, text):
     with open(readme) as f:
         old = f.read()
-    if BEGIN not in old or END not in old:
-        raise SystemExit(f"{readme}: no {BEGIN} ... {END} block to rewrite")
-    a = old.index(BEGIN) + len(BEGIN)
-    b = old.index(END)
-    new = old[:a] + "\n" + text + old[b:]
+    new = _replace_block(old, BEGIN, END, text, readme)
+    new = _replace_block(new, CMD_BEGIN, CMD_END, commands(), readme)
     tmp = readme + ".tmp"
     with open(tmp, "w") as f:
         f.write(new)

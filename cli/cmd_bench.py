@@ -5,6 +5,7 @@ Each kind lives in its own module with `add_arguments(parser)` and `run(args)`:
   model             -> bench_model.py (robot model, issue 3)
   modify            -> bench_modify.py (motion modification, issue 8)
   footage           -> footage/run.py (real clips against hand-annotated joints, issue 17)
+  rerun             -> rerun.py (the runs of bench/manifest.toml, the results behind the README)
 """
 import importlib
 
@@ -18,6 +19,8 @@ KINDS = {
                "motion modification: warping, avoid/chase, foot slide before/after (issue 8)"),
     "footage": ("footage.cli", "add_arguments", "run",
                 "real clips against hand-annotated joints: interpolation, detector, fusion, tracker"),
+    "rerun": ("rerun", "add_arguments", "run",
+              "re-run the benchmark runs of bench/manifest.toml (the results behind the README)"),
 }
 
 

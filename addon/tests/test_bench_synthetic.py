@@ -5,7 +5,8 @@ import os
 import numpy as np
 import pytest
 
-from bench import bench_synthetic as BS
+from bench import bench_synthetic as BS, rerun
+from cli.common import ReenactError
 from reenact.core import quat as Q
 from reenact.core import skeleton_map as SM
 
@@ -130,10 +131,33 @@ def test_make_tables_writes_only_between_the_markers(tmp_path):
              tracker_unsolved_frames=7)
     (res / "walk.json").write_text(json.dumps(d))
     readme = tmp_path / "README.md"
-    readme.write_text(f"before\n{mt.BEGIN}\nold table 1.23\n{mt.END}\nafter\n")
+    readme.write_text(f"before\n{mt.BEGIN}\nold table 1.23\n{mt.END}\nmiddle\n{mt.CMD_BEGIN}\n./old cmd\n"
+                      f"{mt.CMD_END}\nafter\n")
     mt.main(["--results", str(res), "--write", "--readme", str(readme)])
     text = readme.read_text()
-    assert text.startswith("before\n") and text.endswith(f"{mt.END}\nafter\n") and "1.23" not in text
+    assert text.startswith("before\n") and text.endswith(f"{mt.CMD_END}\nafter\n") and "1.23" not in text
+    assert f"{mt.END}\nmiddle\n{mt.CMD_BEGIN}\n```\n" in text and "./old cmd" not in text
+    # the command list is the manifest's, one line a run, as `bench rerun` runs them
+    assert ("./reenact bench synthetic --oracle --bvh ../shared/data/mocap/bandai_dataset-1_walk_normal_001.bvh "
+            "--json bench/results/walk.json --plot bench/results/walk.png\n") in text
     assert "Artist conditions" in text and "2.00 / 4.00 / 9.00" in text
     assert "0.25, 0.50" in text and "1.25, 0.83" in text      # ratios to interpolation
     assert "full: diverged, 7 held" in text
+
+
+def test_manifest_entries_are_checked(tmp_path):
+    runs = rerun.load_manifest()
+    assert {"walk", "artist_walk_cameras"} <= {r["name"] for r in runs}
+    assert all(os.path.basename(r["json"]) == r["name"] + ".json" for r in runs)
+    good = 'name = "a"\nkind = "synthetic"\nargs = ["--bvh", "x.bvh"]\njson = "a.json"\nrole = "judging"\n'
+    for bad, said in ((good + "[[run]]\n" + good, "name used twice"),
+                      (good.replace('"x.bvh"]', '"x.bvh", "--json", "b.json"]'), "--json/--plot belong"),
+                      (good.replace('"judging"', '"chosen"'), "role 'chosen'"),
+                      (good.replace('json = "a.json"\n', ""), "'json' missing")):
+        m = tmp_path / "m.toml"
+        m.write_text("[[run]]\n" + bad)
+        with pytest.raises(ReenactError, match=said):
+            rerun.load_manifest(str(m))
+    with pytest.raises(ReenactError, match="no run 'nope'"):
+        rerun.select(runs, "walk,nope")
+    assert [r["name"] for r in rerun.select(runs, "kick,walk")] == ["kick", "walk"]
