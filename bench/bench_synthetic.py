@@ -903,6 +903,7 @@ def bench_once(args, motion, camera, every, N, verbose=True):
         samples=args.samples, clip=clip, truth=os.path.join(look_dir, "truth.json"),
         scored_joints=names, mocap_to_model_mm=motion["mocap_mm"])
     out.update(extra)
+    out.update(_provenance())  # which tracker made the figures (the README table says so)
     for mode, prefix in MODE_KEYS.items():
         r = results.get(mode, {})
         for k in ("px_median", "px_mean", "px_p90", "mpjpe_mm", "mpjpe_mm_median", "mpjpe_pelvis_mm",
@@ -1052,7 +1053,7 @@ def run_synthetic(args):
     if sweep_k or args.sweep_camera:
         rows = []
         base = dict(bvh=os.path.abspath(args.bvh), conditions=args.conditions,
-                    frame_range=[motion["start"], motion["stop"]], fps=motion["fps"])
+                    frame_range=[motion["start"], motion["stop"]], fps=motion["fps"], **_provenance())
         if sweep_k:
             cells = [dict(keyframe_every=k, camera=(az, el, dist)) for k in sweep_k]
             label = lambda r: f"K={r['keyframe_every']}"
@@ -1125,8 +1126,9 @@ def resized_clip(src_dir, n, size, out_dir):
 
 
 def _provenance():
-    """When, at which commit and under what load a speed figure was measured: the README's speed
-    sentence is generated from these, and a table measured before a tracker change says so."""
+    """When, at which commit and under what load a figure was measured: the README's speed
+    sentence and benchmark tables are generated from these, so a figure measured before a tracker
+    change says so."""
     def git(*a):
         r = subprocess.run(["git", "-C", ROOT, *a], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         return r.stdout.strip() if r.returncode == 0 else None

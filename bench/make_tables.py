@@ -8,7 +8,7 @@
 One table per conditions (artist, oracle; a JSON without "conditions" predates issue 15 and is
 oracle), a row per `bench synthetic` result: median / mean / p90 px and world / pelvis-aligned
 MPJPE mm per mode (full tracker, paper mode, interpolation), the ratios of the full tracker to
-interpolation, and which modes diverged or held frames. Sweeps (JSON with "rows") get a table each.
+interpolation, which modes diverged or held frames, and the commit it was run at. Sweeps (JSON with "rows") get a table each.
 The command list is bench/manifest.toml's runs (`./reenact bench rerun` runs the same list).
 """
 import argparse
@@ -83,7 +83,7 @@ def run_table(items):
     head = ["result"]
     for _, name in MODES:
         head += [f"{name} px med / mean / p90", f"{name} mm world / pelvis"]
-    head += ["full/interp px med, mean", "full/interp mm world, pelvis", "diverged / held"]
+    head += ["full/interp px med, mean", "full/interp mm world, pelvis", "diverged / held", "run at"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for path, d in items:
         row = [label(path, d)]
@@ -93,8 +93,16 @@ def run_table(items):
         row.append(", ".join(fmt(ratio(d, k)) for k in ("px_median", "px_mean")))
         row.append(", ".join(fmt(ratio(d, k)) for k in ("mpjpe_mm", "mpjpe_pelvis_mm")))
         row.append(held_text(d))
+        row.append(made_at(d))
         lines.append("| " + " | ".join(row) + " |")
     return lines
+
+
+def made_at(d):
+    """The commit (and day) a result was measured at; results from before that was recorded say so."""
+    if not d.get("commit"):
+        return "not recorded"
+    return f"{d['commit'][:7]}{' (native edited)' if d.get('native_tree_dirty') else ''}, {d['measured_at'][:10]}"
 
 
 def camera_table(items):
@@ -118,7 +126,8 @@ def sweep_table(path, d):
     head = cell_keys + ["full px med / mean", "interp px med / mean", "full mm world / pelvis",
                         "interp mm world / pelvis", "ratio px med, mean", "ratio mm world, pelvis", "diverged / held"]
     out = [f"`{os.path.basename(path)}` ({os.path.basename(d.get('bvh', ''))}, {d.get('conditions', 'oracle')} "
-           f"conditions{'' if d.get('complete', True) else ', INCOMPLETE: stopped before every cell ran'}):", "",
+           f"conditions{'' if d.get('complete', True) else ', INCOMPLETE: stopped before every cell ran'}; "
+           f"run at {made_at(d)}):", "",
            "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [fmt(r[k], 1) if isinstance(r[k], float) else str(r[k]) for k in cell_keys]
