@@ -4,7 +4,7 @@ beside the same file at an earlier commit (issue 14: "every benchmark figure is 
 unchanged, or the change explained").
 
     python3 bench/compare_results.py --rev 3d8b930 --oracle --json bench/results/oracle_rerun.json \
-        --md bench/results/oracle_rerun.md
+        --readme README.md
 
 --oracle: the manifest's runs with --oracle (the results made before issue 15); or --names A,B.
 Headline figures per mode (full tracker, paper mode, interpolation): 2D px median and mean, world
@@ -26,6 +26,7 @@ sys.path[:0] = [ROOT, os.path.join(ROOT, "addon")]  # run as a script
 from bench.make_tables import get  # noqa: E402  (flat keys, or per_method in older results)
 from bench.rerun import load_manifest  # noqa: E402
 
+BEGIN, END = "<!-- oracle-rerun:begin -->", "<!-- oracle-rerun:end -->"
 MODES = (("tracker", "full"), ("paper", "paper"), ("interp", "interp"))
 FIGURES = ("px_median", "px_mean", "mpjpe_mm", "unsolved_frames")
 
@@ -150,6 +151,7 @@ def main(argv=None):
     p.add_argument("--tol", type=float, default=0.01)
     p.add_argument("--json", dest="json_out", required=True)
     p.add_argument("--md", help="also write the table here (markdown)")
+    p.add_argument("--readme", help="also rewrite this file's oracle-rerun block with the table")
     a = p.parse_args(argv)
     runs = load_manifest()
     names = [r["name"] for r in runs if "--oracle" in r["args"] and not r["name"].startswith("noise_")] \
@@ -167,6 +169,13 @@ def main(argv=None):
     table = markdown(res)
     if a.md:
         _atomic(a.md, table)
+    if a.readme:
+        with open(a.readme) as f:
+            text = f.read()
+        if BEGIN not in text or END not in text:
+            raise SystemExit(f"compare_results: {a.readme}: no {BEGIN} ... {END} block to rewrite")
+        i = text.index(BEGIN) + len(BEGIN)
+        _atomic(a.readme, text[:i] + "\n" + table + text[text.index(END):])
     sys.stdout.write(table)
     return 0
 
