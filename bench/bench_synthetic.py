@@ -266,6 +266,11 @@ def _file_bytes(path):
 
 
 # --- rendering ---------------------------------------------------------------------------------
+def film_key(arrays):
+    """The render cache's key: film.py and the scene arrays Blender is given (scene.npz)."""
+    return _sha(_file_bytes(FILM_SCRIPT), *(_array_bytes(arrays[k]) for k in sorted(arrays)))
+
+
 def floor_height(motion):
     """The filmed floor's height: just under the lowest soles of the motion."""
     from reenact.core import skeleton_map as SM
@@ -319,7 +324,7 @@ def render_film(motion, cam, samples, verbose=True, backdrop="plain", motion_blu
         arrays["motion_blur"] = np.array(float(motion_blur))
     # the cache key is what Blender is given (plus film.py): edits elsewhere that do not change
     # the scene keep the renders
-    key = _sha(_file_bytes(FILM_SCRIPT), *(_array_bytes(arrays[k]) for k in sorted(arrays)))
+    key = film_key(arrays)
     out = os.path.join(CACHE, key)
     frames_dir = os.path.join(out, "frames")
     if all(os.path.exists(os.path.join(frames_dir, f"{n:04d}.png")) for n in numbers):

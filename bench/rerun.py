@@ -14,6 +14,9 @@ import sys
 import time
 import tomllib
 
+import numpy as np
+
+from bench import bench_synthetic as BS  # the render cache's key (film_cached)
 from cli.common import ROOT, ReenactError, log
 
 MANIFEST = os.path.join(ROOT, "bench", "manifest.toml")
@@ -64,9 +67,34 @@ def select(runs, only):
     return [by_name[n] for n in names]
 
 
+def film_cached(run):
+    """Whether the film of the run's last result is complete in the render cache and still what
+    today's film.py would render: its clip path names the cache key (.../synthetic/KEY/LOOK/
+    clip.avi), and the key made again from today's film.py and the cached scene.npz must match."""
+    try:
+        with open(os.path.join(ROOT, run["json"])) as f:
+            d = json.load(f)
+    except (OSError, ValueError):
+        return False
+    key = os.path.basename(os.path.dirname(os.path.dirname(d.get("clip") or "")))
+    folder = os.path.join(BS.CACHE, key)
+    frames = os.path.join(folder, "frames")
+    if not key or not os.path.isdir(frames) or len(os.listdir(frames)) < int(d.get("frames") or 1):
+        return False
+    try:
+        with np.load(os.path.join(folder, "scene.npz")) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError):
+        return False
+    return BS.film_key(arrays) == key
+
+
 def add_arguments(p):
     p.add_argument("--only", help="NAME[,NAME...]: these runs only, in this order (default: all)")
     p.add_argument("--list", action="store_true", help="list the runs and their commands; run nothing")
+    p.add_argument("--cached", action="store_true",
+                   help="only the runs whose last result's film is still in the render cache (no rendering; "
+                        "a run whose scene or film.py changed since renders anyway)")
     p.add_argument("--manifest", default=MANIFEST, help="the manifest (default bench/manifest.toml)")
 
 
@@ -87,10 +115,13 @@ def _summary(path):
 
 def run(args):
     runs = select(load_manifest(args.manifest), args.only)
+    if args.cached:
+        runs = [r for r in runs if film_cached(r)]
     if args.list:
         for r in runs:
-            state = "present" if os.path.exists(os.path.join(ROOT, r["json"])) else "missing"
-            print(f"{r['name']:28s} {r['role']:8s} {state:8s} {shlex.join(command(r))}")
+            state = "missing" if not os.path.exists(os.path.join(ROOT, r["json"])) else (
+                "cached" if film_cached(r) else "present")
+            print(f"{r['name']:38s} {r['role']:8s} {state:8s} {shlex.join(command(r))}")
         return 0
     failed = []
     t_all = time.time()
