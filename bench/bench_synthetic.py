@@ -270,6 +270,11 @@ def _file_bytes(path):
 
 
 # --- rendering ---------------------------------------------------------------------------------
+def film_key(arrays):
+    """The render cache's key: film.py and the scene arrays Blender is given (scene.npz)."""
+    return _sha(_file_bytes(FILM_SCRIPT), *(_array_bytes(arrays[k]) for k in sorted(arrays)))
+
+
 def floor_height(motion):
     """The filmed floor's height: just under the lowest soles of the motion."""
     from reenact.core import skeleton_map as SM
@@ -323,7 +328,7 @@ def render_film(motion, cam, samples, verbose=True, backdrop="plain", motion_blu
         arrays["motion_blur"] = np.array(float(motion_blur))
     # the cache key is what Blender is given (plus film.py): edits elsewhere that do not change
     # the scene keep the renders
-    key = _sha(_file_bytes(FILM_SCRIPT), *(_array_bytes(arrays[k]) for k in sorted(arrays)))
+    key = film_key(arrays)
     out = os.path.join(CACHE, key)
     frames_dir = os.path.join(out, "frames")
     if all(os.path.exists(os.path.join(frames_dir, f"{n:04d}.png")) for n in numbers):
@@ -908,6 +913,7 @@ def bench_once(args, motion, camera, every, N, verbose=True, settings=None, mode
         samples=args.samples, clip=clip, truth=os.path.join(look_dir, "truth.json"),
         scored_joints=names, mocap_to_model_mm=motion["mocap_mm"])
     out.update(extra)
+    out.update(_provenance())  # which tracker made the figures (the README table says so)
     for mode, prefix in MODE_KEYS.items():
         r = results.get(mode, {})
         for k in ("px_median", "px_mean", "px_p90", "mpjpe_mm", "mpjpe_mm_median", "mpjpe_pelvis_mm",
@@ -1060,7 +1066,7 @@ def run_synthetic(args):
     if sweep_k or args.sweep_camera:
         rows = []
         base = dict(bvh=os.path.abspath(args.bvh), conditions=args.conditions,
-                    frame_range=[motion["start"], motion["stop"]], fps=motion["fps"])
+                    frame_range=[motion["start"], motion["stop"]], fps=motion["fps"], **_provenance())
         if sweep_k:
             cells = [dict(keyframe_every=k, camera=(az, el, dist)) for k in sweep_k]
             label = lambda r: f"K={r['keyframe_every']}"
@@ -1171,8 +1177,9 @@ def resized_clip(src_dir, n, size, out_dir):
 
 
 def _provenance():
-    """When, at which commit and under what load a speed figure was measured: the README's speed
-    sentence is generated from these, and a table measured before a tracker change says so."""
+    """When, at which commit and under what load a figure was measured: the README's speed
+    sentence and benchmark tables are generated from these, so a figure measured before a tracker
+    change says so."""
     def git(*a):
         r = subprocess.run(["git", "-C", ROOT, *a], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         return r.stdout.strip() if r.returncode == 0 else None

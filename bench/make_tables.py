@@ -3,21 +3,28 @@
 
     python3 bench/make_tables.py            # markdown to stdout
     python3 bench/make_tables.py --write    # rewrite README.md between the bench-table markers
+                                            # and the command list between the bench-commands ones
 
 One table per conditions (artist, oracle; a JSON without "conditions" predates issue 15 and is
 oracle), a row per `bench synthetic` result: median / mean / p90 px and world / pelvis-aligned
 MPJPE mm per mode (full tracker, paper mode, interpolation), the ratios of the full tracker to
-interpolation, and which modes diverged or held frames. Sweeps (JSON with "rows") get a table each.
+interpolation, which modes diverged or held frames, and the commit it was run at. Sweeps (JSON with "rows") get a table each.
+The command list is bench/manifest.toml's runs (`./reenact bench rerun` runs the same list).
 """
 import argparse
 import glob
 import json
 import os
+import shlex
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
+sys.path[:0] = [ROOT, os.path.join(ROOT, "addon")]  # run as a script: bench.rerun reads the manifest
+
+from bench.rerun import command, load_manifest  # noqa: E402
 BEGIN, END = "<!-- bench-table:begin -->", "<!-- bench-table:end -->"
+CMD_BEGIN, CMD_END = "<!-- bench-commands:begin -->", "<!-- bench-commands:end -->"
 MODES = (("tracker", "full"), ("paper", "paper"), ("interp", "interp"))
 
 
@@ -76,7 +83,7 @@ def run_table(items):
     head = ["result"]
     for _, name in MODES:
         head += [f"{name} px med / mean / p90", f"{name} mm world / pelvis"]
-    head += ["full/interp px med, mean", "full/interp mm world, pelvis", "diverged / held"]
+    head += ["full/interp px med, mean", "full/interp mm world, pelvis", "diverged / held", "run at"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for path, d in items:
         row = [label(path, d)]
@@ -86,8 +93,16 @@ def run_table(items):
         row.append(", ".join(fmt(ratio(d, k)) for k in ("px_median", "px_mean")))
         row.append(", ".join(fmt(ratio(d, k)) for k in ("mpjpe_mm", "mpjpe_pelvis_mm")))
         row.append(held_text(d))
+        row.append(made_at(d))
         lines.append("| " + " | ".join(row) + " |")
     return lines
+
+
+def made_at(d):
+    """The commit (and day) a result was measured at; results from before that was recorded say so."""
+    if not d.get("commit"):
+        return "not recorded"
+    return f"{d['commit'][:7]}{' (native edited)' if d.get('native_tree_dirty') else ''}, {d['measured_at'][:10]}"
 
 
 def camera_table(items):
@@ -116,7 +131,8 @@ def sweep_table(path, d):
     if "resolution" in d:
         film += f", {d['resolution'][0]}x{d['resolution'][1]}, {d.get('samples')} samples"
     out = [f"`{os.path.basename(path)}` ({os.path.basename(d.get('bvh', ''))}, {d.get('conditions', 'oracle')} "
-           f"conditions{film}{'' if d.get('complete', True) else ', INCOMPLETE: stopped before every cell ran'}):", "",
+           f"conditions{film}{'' if d.get('complete', True) else ', INCOMPLETE: stopped before every cell ran'}; "
+           f"run at {made_at(d)}):", "",
            "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [fmt(r[k], 1) if isinstance(r[k], float) else
@@ -158,14 +174,23 @@ def tables(results_dir):
     return "\n".join(out).rstrip() + "\n"
 
 
+def commands():
+    """The manifest's runs as shell commands, in a code block."""
+    return "```\n" + "".join(shlex.join(command(r)) + "\n" for r in load_manifest()) + "```\n"
+
+
+def _replace_block(text, begin, end, body, readme):
+    if begin not in text or end not in text:
+        raise SystemExit(f"{readme}: no {begin} ... {end} block to rewrite")
+    a = text.index(begin) + len(begin)
+    return text[:a] + "\n" + body + text[text.index(end):]
+
+
 def write_readme(readme, text):
     with open(readme) as f:
         old = f.read()
-    if BEGIN not in old or END not in old:
-        raise SystemExit(f"{readme}: no {BEGIN} ... {END} block to rewrite")
-    a = old.index(BEGIN) + len(BEGIN)
-    b = old.index(END)
-    new = old[:a] + "\n" + text + old[b:]
+    new = _replace_block(old, BEGIN, END, text, readme)
+    new = _replace_block(new, CMD_BEGIN, CMD_END, commands(), readme)
     tmp = readme + ".tmp"
     with open(tmp, "w") as f:
         f.write(new)

@@ -6,6 +6,7 @@ Each kind lives in its own module with `add_arguments(parser)` and `run(args)`:
   modify            -> bench_modify.py (motion modification, issue 8)
   footage           -> footage/run.py (real clips against hand-annotated joints, issue 17)
   footage-tune      -> footage/tune.py (the fusion settings chosen on the tuning frames only)
+  rerun             -> rerun.py (the runs of bench/manifest.toml, the results behind the README)
 """
 import importlib
 
@@ -21,6 +22,8 @@ KINDS = {
                 "real clips against hand-annotated joints: interpolation, detector, fusion, tracker"),
     "footage-tune": ("footage.tune", "add_arguments", "run",
                      "the fusion settings swept on the footage truth's tuning frames only"),
+    "rerun": ("rerun", "add_arguments", "run",
+              "re-run the benchmark runs of bench/manifest.toml (the results behind the README)"),
 }
 
 
